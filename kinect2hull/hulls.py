@@ -1,0 +1,136 @@
+"""Convex hulls as V- and H-representations.
+
+A `Hull` holds its vertices, outward-oriented triangles and deduplicated planes
+`[a, b, c, d]` with unit normals and `a x + b y + c z + d <= 0` inside. Frame "world",
+metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .constants import PLANE_DEDUP_DECIMALS
+from .errors import DataError
+from .validate import check_points
+
+
+@dataclass(frozen=True)
+class Hull:
+    """One convex piece.
+
+    id : str, stable identifier (e.g. "obj0-p0").
+    object : int, index of the object (cluster) the piece belongs to.
+    vertices : (k, 3) float64, metres, world frame; hull vertices only.
+    faces : (m, 3) int64, triangles indexing `vertices`, counter-clockwise seen from
+        outside (outward normals by the right-hand rule).
+    planes : (p, 4) float64, unit outward normal and offset; inside is `<= 0`.
+    centroid : (3,) float64, volume centroid, metres.
+    volume_m3 : float, enclosed volume.
+    n_points : int, how many input points the piece was built from.
+    meta : dict, free-form provenance (e.g. completion method, margin).
+    """
+
+    id: str
+    object: int
+    vertices: np.ndarray
+    faces: np.ndarray
+    planes: np.ndarray
+    centroid: np.ndarray
+    volume_m3: float
+    n_points: int
+    meta: dict = field(default_factory=dict)
+
+    def contains(self, points: np.ndarray, tol_m: float = 1e-9) -> np.ndarray:
+        """(n,) bool: which (n, 3) points lie inside or within `tol_m` of the hull."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return np.all(pts @ self.planes[:, :3].T + self.planes[:, 3] <= tol_m, axis=1)
+
+    def signed_distance_bound(self, points: np.ndarray) -> np.ndarray:
+        """(n,) max plane distance: exact signed distance inside, a lower bound outside."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return np.max(pts @ self.planes[:, :3].T + self.planes[:, 3], axis=1)
+
+
+def dedup_planes(equations: np.ndarray, decimals: int = PLANE_DEDUP_DECIMALS) -> np.ndarray:
+    """Drop repeated rows of (m, 4) plane equations (unit normals, metres).
+
+    Coplanar triangles of a hull repeat their plane up to rounding; rows equal after
+    rounding to `decimals` are merged, keeping the first. A pair that straddles a
+    rounding boundary survives as two nearly equal planes, which is redundant but never
+    wrong. Order of first occurrence is kept, so output is deterministic.
+    """
+    eq = np.asarray(equations, dtype=np.float64).reshape(-1, 4)
+    if len(eq) == 0:
+        return eq
+    _, first = np.unique(np.round(eq, decimals), axis=0, return_index=True)
+    return eq[np.sort(first)]
+
+
+def _orient_faces(vertices: np.ndarray, faces: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    """Flip triangles whose right-hand normal points toward `interior`."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    n = np.cross(b - a, c - a)
+    flip = np.einsum("ij,ij->i", n, a - interior) < 0
+    out = faces.copy()
+    out[flip] = out[flip][:, [0, 2, 1]]
+    return out
+
+
+def _volume_and_centroid(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, np.ndarray]:
+    """Signed-tetrahedron volume and centroid of a closed outward-oriented mesh."""
+    origin = vertices.mean(axis=0)
+    a = vertices[faces[:, 0]] - origin
+    b = vertices[faces[:, 1]] - origin
+    c = vertices[faces[:, 2]] - origin
+    vol6 = np.einsum("ij,ij->i", a, np.cross(b, c))
+    vol = float(vol6.sum() / 6.0)
+    if vol <= 0:
+        return 0.0, origin
+    cen = origin + (vol6[:, None] * (a + b + c)).sum(axis=0) / (4.0 * vol6.sum())
+    return vol, cen
+
+
+def hull_from_points(
+    points: np.ndarray,
+    hull_id: str,
+    object_index: int,
+    n_points: int | None = None,
+    meta: dict | None = None,
+) -> Hull:
+    """Convex hull of (n, 3) points (metres) as a `Hull`.
+
+    Raises DataError when the points are fewer than 4 or (numerically) coplanar, since a
+    flat set has no volume to act as an obstacle; callers that need a hull of a flat
+    patch must give it thickness first.
+    """
+    pts = check_points(points, name=f"hull {hull_id} points")
+    if len(pts) < 4:
+        raise DataError(f"hull {hull_id}: needs at least 4 points, got {len(pts)}")
+    try:
+        ch = ConvexHull(pts)
+    except QhullError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "degenerate"
+        raise DataError(f"hull {hull_id}: points are degenerate (flat or collinear): {first}") from None
+    vidx = ch.vertices  # sorted-ish, deterministic for same input
+    remap = -np.ones(len(pts), dtype=np.int64)
+    remap[vidx] = np.arange(len(vidx))
+    vertices = pts[vidx]
+    faces = remap[ch.simplices]
+    interior = vertices.mean(axis=0)
+    faces = _orient_faces(vertices, faces.astype(np.int64), interior)
+    planes = dedup_planes(ch.equations)
+    vol, cen = _volume_and_centroid(vertices, faces)
+    return Hull(
+        id=hull_id,
+        object=int(object_index),
+        vertices=vertices,
+        faces=faces,
+        planes=planes,
+        centroid=cen,
+        volume_m3=vol,
+        n_points=int(len(pts) if n_points is None else n_points),
+        meta=dict(meta or {}),
+    )
