@@ -1,0 +1,113 @@
+"""Frozen stage configurations. The CLI takes its defaults from here; TOML recipes in
+`pipelines/` map their tables onto these dataclasses by field name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class IngestConfig:
+    """How a frame is read."""
+
+    depth_scale: float | None = None
+    """Raw depth units per metre; overrides camera.json (1000 mm PNG, 5000 TUM)."""
+    intrinsics: tuple[float, float, float, float] | None = None
+    """(fx, fy, cx, cy) in pixels; overrides camera.json."""
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Spurious-point filtering and object extraction. Lengths in metres."""
+
+    min_depth_m: float = 0.4
+    """Nearest valid depth; the Kinect v1 measures nothing closer (Nguyen 2012)."""
+    max_depth_m: float = 3.5
+    """Farthest depth kept; noise grows as z^2 (sigma ~2.6 cm at 3.5 m)."""
+    flying_pixels: bool = True
+    """Remove mixed pixels at depth edges on the organised image."""
+    flying_k_sigma: float = 3.0
+    """Depth-jump threshold in axial noise standard deviations."""
+    flying_radius_px: int = 2
+    """Largest neighbour offset (pixels) of the between-fg-and-bg test."""
+    flying_max_slope_deg: float = 80.0
+    """Surfaces tilted less than this from facing the camera are never flagged."""
+    flying_dilate_px: int = 0
+    """Grow the flying-pixel mask by this many pixels (0: keep true edge pixels)."""
+    workspace_min_m: tuple[float, float, float] | None = None
+    """Lower corner of the world-frame workspace box (None: no box)."""
+    workspace_max_m: tuple[float, float, float] | None = None
+    """Upper corner of the world-frame workspace box (None: no box)."""
+    voxel_size_m: float = 0.005
+    """Voxel edge for downsampling (~2 px at 1.3 m for a Kinect v1)."""
+    grid_stride: int = 2
+    """Organised clouds: outliers, plane and clustering run on every n-th pixel in u
+    and v; labels are then carried back to every pixel."""
+    window_px: int = 2
+    """Organised clouds: image-window radius (grid pixels) for neighbour searches."""
+    statistical_k: int = 12
+    """Neighbours for statistical outlier removal (0 disables)."""
+    statistical_std_ratio: float = 3.0
+    """Points farther than mean + ratio * std of the k-NN distance are removed."""
+    radius_m: float = 0.015
+    """Radius for radius outlier removal."""
+    radius_min_neighbors: int = 4
+    """Minimum neighbours within radius_m (0 disables)."""
+    support_plane: bool = True
+    """Find and remove the support plane (table/floor) by RANSAC."""
+    support_up: tuple[float, float, float] | None = None
+    """World-frame up direction; when set the support must be within plane_max_tilt_deg
+    of horizontal. None accepts the dominant plane of any orientation."""
+    plane_threshold_m: float = 0.012
+    """RANSAC inlier distance (~3 sigma of Kinect noise at 1.5 m plus quantisation)."""
+    plane_clearance_m: float = 0.012
+    """Points closer than this above the plane are removed with it."""
+    plane_iterations: int = 256
+    """RANSAC hypotheses (scored together, vectorised)."""
+    plane_max_tilt_deg: float = 30.0
+    """Allowed tilt of the support from `support_up`."""
+    plane_min_points: int = 200
+    """A plane with fewer inliers is not a support surface."""
+    cluster_tolerance_m: float = 0.02
+    """Points closer than this belong to the same object (4 voxels)."""
+    cluster_min_points: int = 40
+    """Smaller clusters are speckle/flying-pixel debris, not objects."""
+    cluster_max_points: int | None = None
+    """Larger clusters are dropped (walls); None keeps all."""
+    max_objects: int = 0
+    """Keep at most this many objects, largest first (0: all)."""
+
+
+def _coerce(field: dataclasses.Field, value: Any, where: str) -> Any:
+    """Coerce a TOML value onto a dataclass field (lists become tuples)."""
+    if isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+def config_from_mapping(cls: type, mapping: dict[str, Any], where: str) -> Any:
+    """Build a frozen config `cls` from a TOML table; ConfigError on unknown keys."""
+    if not isinstance(mapping, dict):
+        raise ConfigError(f"{where}: expected a table, got {type(mapping).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(fields)}"
+        )
+    kwargs = {k: _coerce(fields[k], v, where) for k, v in mapping.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """A plain dict of a config dataclass (tuples as lists), for manifests."""
+    out = dataclasses.asdict(cfg)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}

@@ -1,0 +1,594 @@
+"""Spurious-point filters. Every filter returns indices (or a pixel mask), never copies.
+
+Order used by `filter_cloud`: range clip -> flying pixels (on the organised depth
+image) -> workspace box -> voxel downsample -> statistical outliers -> radius
+outliers -> support plane (RANSAC) -> Euclidean clustering into objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .config import FilterConfig
+from .errors import DataError
+from .ingest import Cloud
+from .noise import axial_sigma_m
+from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
+
+
+# --------------------------------------------------------------------------- image space
+def range_mask(depth_m: np.ndarray, min_m: float, max_m: float) -> np.ndarray:
+    """(h, w) bool: pixels with a measurement inside [min_m, max_m]."""
+    return (depth_m >= min_m) & (depth_m <= max_m)
+
+
+def flying_pixel_mask(
+    depth_m: np.ndarray,
+    fx_px: float,
+    k_sigma: float = 3.0,
+    radius_px: int = 2,
+    max_slope_deg: float = 80.0,
+    dilate_px: int = 0,
+) -> np.ndarray:
+    """(h, w) bool: pixels that are flying (mixed) pixels or isolated speckle.
+
+    A mixed pixel at a depth edge lies *between* the foreground and the background. A
+    pixel is flagged when, along one of the 4 image directions at offset r <= radius_px,
+    both opposite neighbours are valid and it is farther than T from the nearer one and
+    nearer than the farther one by more than T, with
+
+        T = k_sigma * sigma_z(z) + q(z) + r * (z / fx) * tan(max_slope)
+
+    sigma_z is the Kinect axial noise (Nguyen 2012), q(z) the disparity step, and the
+    last term lets a real surface tilted up to `max_slope_deg` from facing the camera
+    pass. True edge pixels are kept (they sit at one side of the jump, not between), so
+    the object silhouette is not eroded; `dilate_px` can grow the mask anyway. A pixel
+    whose depth differs from every valid 8-neighbour by more than T (r = 1) is speckle.
+    """
+    z = np.asarray(depth_m, dtype=np.float32)
+    h, w = z.shape
+    R = max(int(radius_px), 1)
+    zp = np.zeros((h + 2 * R, w + 2 * R), dtype=np.float32)
+    zp[R : R + h, R : R + w] = z
+
+    def nb(dv: int, du: int) -> np.ndarray:  # view: nb(dv, du)[v, u] = z[v + dv, u + du]
+        return zp[R + dv : R + dv + h, R + du : R + du + w]
+
+    valid = z > 0
+    step = z * z / np.float32(KINECT_V1_DISPARITY_SUBPIXEL * KINECT_V1_BASELINE_M * fx_px)
+    base = (k_sigma * axial_sigma_m(z)).astype(np.float32) + step
+    slope = np.float32(np.tan(np.deg2rad(max_slope_deg)) / fx_px) * z
+    flagged = np.zeros((h, w), dtype=bool)
+    for r in range(1, int(radius_px) + 1):
+        t = base + r * slope
+        for dv, du in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            a, b = nb(dv * r, du * r), nb(-dv * r, -du * r)
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            flagged |= (lo > 0) & (z - lo > t) & (hi - z > t)
+    t1 = base + slope
+    n_valid = np.zeros((h, w), dtype=np.int8)
+    n_far = np.zeros((h, w), dtype=np.int8)
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            if dv or du:
+                a = nb(dv, du)
+                ok = a > 0
+                n_valid += ok
+                n_far += ok & (np.abs(z - a) > t1)
+    flagged |= (n_valid >= 3) & (n_far == n_valid)
+    flagged &= valid
+    if dilate_px > 0:
+        import cv2
+
+        kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
+        flagged = cv2.dilate(flagged.astype(np.uint8), kernel).astype(bool) & valid
+    return flagged
+
+
+# --------------------------------------------------------------------------- point space
+def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """Indices of one representative point per occupied voxel (the first in order).
+
+    Deterministic: the representative is the lowest index in its voxel and the output
+    is sorted, so provenance follows pixel order. Voxel key and index are packed into
+    one int64 so a single plain sort finds the first point of every voxel.
+    """
+    n = len(points)
+    if voxel_m <= 0 or n == 0:
+        return np.arange(n, dtype=np.int64)
+    lo = np.array([points[:, i].min() for i in range(3)])  # column-wise: fast
+    keys = np.floor((points - lo) / voxel_m).astype(np.int64)
+    dims = np.array([keys[:, i].max() for i in range(3)]) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    ibits = max(int(n - 1).bit_length(), 1)
+    if int(flat.max()).bit_length() + ibits <= 62:
+        packed = np.sort((flat << ibits) | np.arange(n, dtype=np.int64))
+        key_sorted = packed >> ibits
+        first = np.ones(n, dtype=bool)
+        first[1:] = key_sorted[1:] != key_sorted[:-1]
+        reps = packed[first] & ((1 << ibits) - 1)
+    else:  # huge extent: fall back to a stable argsort
+        order = np.argsort(flat, kind="stable")
+        fs = flat[order]
+        first = np.ones(n, dtype=bool)
+        first[1:] = fs[1:] != fs[:-1]
+        reps = order[first]
+    return np.sort(reps).astype(np.int64)
+
+
+def statistical_outlier_indices(
+    points: np.ndarray, k: int = 16, std_ratio: float = 2.5
+) -> np.ndarray:
+    """Indices of points whose mean distance to their k nearest neighbours is at most
+    mean + std_ratio * std over the cloud (PCL's StatisticalOutlierRemoval)."""
+    n = len(points)
+    if n <= k:
+        return np.arange(n, dtype=np.int64)
+    d, _ = cKDTree(points).query(points, k=k + 1)
+    md = d[:, 1:].mean(axis=1)
+    thr = md.mean() + std_ratio * md.std()
+    return np.flatnonzero(md <= thr).astype(np.int64)
+
+
+def radius_outlier_indices(points: np.ndarray, radius_m: float, min_neighbors: int) -> np.ndarray:
+    """Indices of points with at least `min_neighbors` others within `radius_m`."""
+    if len(points) == 0 or min_neighbors <= 0:
+        return np.arange(len(points), dtype=np.int64)
+    counts = cKDTree(points).query_ball_point(points, radius_m, return_length=True) - 1
+    return np.flatnonzero(counts >= min_neighbors).astype(np.int64)
+
+
+def box_indices(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Indices of points inside the axis-aligned box [lo, hi] (metres, same frame)."""
+    ok = np.all((points >= np.asarray(lo)) & (points <= np.asarray(hi)), axis=1)
+    return np.flatnonzero(ok).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane n.x + d = 0 with unit normal `normal` (3,) and offset `d` (metres).
+
+    The normal points toward the camera (the side the sensor saw the plane from).
+    """
+
+    normal: np.ndarray
+    d: float
+    inliers: np.ndarray  # (k,) int64 indices into the points given to the fit
+
+    @property
+    def equation(self) -> np.ndarray:
+        """(4,) [a, b, c, d]."""
+        return np.append(self.normal, self.d)
+
+
+def fit_plane_ransac(
+    points: np.ndarray,
+    threshold_m: float,
+    rng: np.random.Generator,
+    iterations: int = 256,
+    up: np.ndarray | None = None,
+    max_tilt_deg: float = 30.0,
+    viewpoint: np.ndarray | None = None,
+) -> Plane | None:
+    """Seeded RANSAC plane fit with least-squares refinement; None if no plane found.
+
+    All hypotheses are scored at once (vectorised). With `up`, only planes whose normal
+    is within `max_tilt_deg` of `up` are accepted (a support surface is horizontal).
+    The normal is oriented toward `viewpoint` when given, else along `up`.
+    """
+    n = len(points)
+    if n < 3:
+        return None
+    # score on a subsample for speed; refine on all points
+    sub = points if n <= 4000 else points[rng.choice(n, 4000, replace=False)]
+    tri = rng.integers(0, len(sub), size=(iterations, 3))
+    a, b, c = sub[tri[:, 0]], sub[tri[:, 1]], sub[tri[:, 2]]
+    nrm = np.cross(b - a, c - a)
+    ln = np.linalg.norm(nrm, axis=1)
+    good = ln > 1e-12
+    nrm[good] /= ln[good, None]
+    if up is not None:
+        upv = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+        good &= np.abs(nrm @ upv) >= np.cos(np.deg2rad(max_tilt_deg))
+    if not np.any(good):
+        return None
+    nrm, a = nrm[good], a[good]
+    d = -np.einsum("ij,ij->i", nrm, a)
+    scores = (np.abs(sub @ nrm.T + d) <= threshold_m).sum(axis=0)
+    best = int(np.argmax(scores))
+    normal, off = nrm[best], d[best]
+    for _ in range(3):  # refine: fit to inliers, re-select inliers
+        inl = np.flatnonzero(np.abs(points @ normal + off) <= threshold_m)
+        if len(inl) < 3:
+            return None
+        centre = points[inl].mean(axis=0)
+        _, _, vt = np.linalg.svd(points[inl] - centre, full_matrices=False)
+        normal = vt[2]
+        off = -float(normal @ centre)
+    if viewpoint is not None:
+        if normal @ np.asarray(viewpoint) + off < 0:
+            normal, off = -normal, -off
+    elif up is not None and normal @ upv < 0:
+        normal, off = -normal, -off
+    if up is not None and abs(normal @ upv) < np.cos(np.deg2rad(max_tilt_deg)):
+        return None
+    inl = np.flatnonzero(np.abs(points @ normal + off) <= threshold_m)
+    return Plane(normal=normal, d=float(off), inliers=inl.astype(np.int64))
+
+
+def euclidean_clusters(
+    points: np.ndarray, tolerance_m: float, min_points: int, max_points: int | None = None
+) -> list[np.ndarray]:
+    """Connected components of the graph linking points closer than `tolerance_m`.
+
+    Returns index arrays (sorted), largest first, ties by lowest index; clusters with
+    fewer than `min_points` (or more than `max_points`) are dropped.
+    """
+    n = len(points)
+    if n == 0:
+        return []
+    pairs = cKDTree(points).query_pairs(tolerance_m, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
+    )
+    _, labels = connected_components(graph, directed=False)
+    counts = np.bincount(labels)
+    order = np.lexsort((np.arange(len(counts)), -counts))
+    out = []
+    for lab in order:
+        c = counts[lab]
+        if c < min_points:
+            break
+        if max_points is not None and c > max_points:
+            continue
+        out.append(np.flatnonzero(labels == lab).astype(np.int64))
+    return out
+
+
+# --------------------------------------------------------------------------- the chain
+@dataclass(frozen=True)
+class FilterResult:
+    """What `filter_cloud` found.
+
+    objects : list of (k_i,) int64 index arrays into the input cloud, one per object,
+        largest first.
+    kept : (m,) int64 indices of the points that survived every filter before
+        clustering (objects are subsets of it).
+    support_plane : (4,) [a, b, c, d] world-frame plane of the table/floor (normal
+        toward the camera) or None when none was found/asked for.
+    removed : dict filter name -> number of points it removed.
+    """
+
+    objects: list[np.ndarray]
+    kept: np.ndarray
+    support_plane: np.ndarray | None
+    removed: dict[str, int] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- organised
+_WINDOW_CACHE: dict[int, np.ndarray] = {}
+
+
+def _window_offsets(radius_px: int) -> np.ndarray:
+    """(m, 2) (dv, du) offsets of a (2r+1)^2 window without the centre."""
+    if radius_px not in _WINDOW_CACHE:
+        r = np.arange(-radius_px, radius_px + 1)
+        dv, du = np.meshgrid(r, r, indexing="ij")
+        off = np.stack([dv.ravel(), du.ravel()], 1)
+        _WINDOW_CACHE[radius_px] = off[np.any(off != 0, axis=1)]
+    return _WINDOW_CACHE[radius_px]
+
+
+def organised_neighbor_distances(
+    points: np.ndarray, shape: tuple[int, int], idx: np.ndarray, radius_px: int
+) -> np.ndarray:
+    """(len(idx), m) 3-D distances from grid nodes `idx` to their image-window
+    neighbours that are also in `idx` (inf where absent).
+
+    points : (h*w, 3) grid points (row-major); idx : (n,) candidate flat indices.
+    On an organised cloud the image window holds a point's nearest surface neighbours,
+    which is how PCL's OrganizedNeighbor search avoids a KD-tree.
+    """
+    h, w = shape
+    member = np.zeros(h * w, dtype=bool)
+    member[idx] = True
+    v, u = np.divmod(idx, w)
+    offs = _window_offsets(radius_px)
+    out = np.full((len(idx), len(offs)), np.inf)
+    p0 = points[idx]
+    for j, (dv, du) in enumerate(offs):
+        vv, uu = v + dv, u + du
+        inb = (vv >= 0) & (vv < h) & (uu >= 0) & (uu < w)
+        nb = np.where(inb, vv * w + uu, 0)
+        ok = inb & member[nb]
+        diff = points[nb] - p0
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        out[:, j] = np.where(ok, d, np.inf)
+    return out
+
+
+def organised_statistical_keep(dists: np.ndarray, k: int, std_ratio: float) -> np.ndarray:
+    """(n,) bool keep mask: mean distance to the k nearest window neighbours is at most
+    mean + std_ratio * std over all nodes (nodes with fewer than k neighbours use the
+    ones they have; nodes with none are removed)."""
+    k = min(k, dists.shape[1])
+    part = np.partition(dists, k - 1, axis=1)[:, :k]
+    finite = np.isfinite(part)
+    cnt = finite.sum(axis=1)
+    md = np.where(cnt > 0, np.where(finite, part, 0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
+    ok = np.isfinite(md)
+    if not np.any(ok):
+        return ok
+    thr = md[ok].mean() + std_ratio * md[ok].std()
+    return ok & (md <= thr)
+
+
+def organised_clusters(
+    points: np.ndarray,
+    shape: tuple[int, int],
+    idx: np.ndarray,
+    tolerance_m: float,
+    radius_px: int = 2,
+) -> np.ndarray:
+    """(len(idx),) component labels of grid nodes linked when image-window neighbours
+    (offset <= radius_px, which bridges one missing pixel) are closer than tolerance_m."""
+    h, w = shape
+    n = len(idx)
+    member = -np.ones(h * w, dtype=np.int64)
+    member[idx] = np.arange(n)
+    v, u = np.divmod(idx, w)
+    rows, cols = [], []
+    for dv, du in _window_offsets(radius_px):
+        if dv < 0 or (dv == 0 and du <= 0):
+            continue  # each undirected edge once
+        vv, uu = v + dv, u + du
+        inb = (vv >= 0) & (vv < h) & (uu >= 0) & (uu < w)
+        nb = np.where(inb, vv * w + uu, 0)
+        j = np.where(inb, member[nb], -1)
+        ok = j >= 0
+        diff = points[nb[ok]] - points[idx[ok]]
+        close = np.einsum("ij,ij->i", diff, diff) <= tolerance_m**2
+        rows.append(np.flatnonzero(ok)[close])
+        cols.append(j[ok][close])
+    r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+    c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+    graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def _order_clusters(labels: np.ndarray, min_points: int, max_points: int | None) -> list[np.ndarray]:
+    """Index arrays per label, largest first (ties: lowest first index), size-filtered."""
+    if len(labels) == 0:
+        return []
+    counts = np.bincount(labels)
+    firsts = np.full(len(counts), len(labels))
+    np.minimum.at(firsts, labels, np.arange(len(labels)))
+    order = np.lexsort((firsts, -counts))
+    out = []
+    sort_idx = np.argsort(labels, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    for lab in order:
+        c = counts[lab]
+        if c < min_points:
+            break
+        if max_points is not None and c > max_points:
+            continue
+        out.append(np.sort(sort_idx[starts[lab] : starts[lab + 1]]))
+    return out
+
+
+# --------------------------------------------------------------------------- the chain
+@dataclass(frozen=True)
+class FilterResult:
+    """What `filter_cloud` found.
+
+    objects : list of (k_i,) int64 index arrays into the input cloud, one per object,
+        largest first.
+    support_plane : (4,) [a, b, c, d] world-frame plane of the table/floor (normal
+        toward the camera) or None when none was found/asked for.
+    removed : dict filter name -> number of points it removed. Filters that run on the
+        decimated image grid count grid points (keys ending in "_grid").
+    """
+
+    objects: list[np.ndarray]
+    support_plane: np.ndarray | None
+    removed: dict[str, int] = field(default_factory=dict)
+
+
+def _find_support(pts: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, view: np.ndarray):
+    up = None if cfg.support_up is None else np.asarray(cfg.support_up, dtype=np.float64)
+    plane = fit_plane_ransac(
+        pts, cfg.plane_threshold_m, rng, iterations=cfg.plane_iterations, up=up,
+        max_tilt_deg=cfg.plane_max_tilt_deg, viewpoint=view,
+    )
+    if plane is None or len(plane.inliers) < cfg.plane_min_points:
+        return None
+    return plane.equation
+
+
+def _above_support(pts: np.ndarray, plane_eq: np.ndarray | None, cfg: FilterConfig) -> np.ndarray:
+    """(n,) bool: points clearly above the support (toward the camera side).
+
+    The support itself, a thin band above it (contact points would glue objects to the
+    table) and everything behind it as seen from the camera are not objects.
+    """
+    if plane_eq is None:
+        return np.ones(len(pts), dtype=bool)
+    sd = pts @ plane_eq[:3] + plane_eq[3]
+    return sd > max(cfg.plane_threshold_m, cfg.plane_clearance_m)
+
+
+def filter_cloud(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+    """Run the whole filter chain on a Cloud; raise DataError if no object remains.
+
+    Organised clouds (depth frames, organised PCD) take the image-space path: range
+    clip and flying pixels on the full-resolution depth image, then outliers, support
+    plane and clustering on a grid decimated by `grid_stride` with image-window
+    neighbourhoods, then labels are carried back to every full-resolution pixel, and
+    each object is voxel-downsampled. Unorganised clouds take the KD-tree path.
+    """
+    if cloud.depth_m is not None and len(cloud.pixel_index) and cloud.pixel_index.min() >= 0:
+        return _filter_organised(cloud, cfg, rng)
+    return _filter_unorganised(cloud, cfg, rng)
+
+
+def _no_objects(cfg: FilterConfig) -> DataError:
+    return DataError(
+        f"no object left after filtering (no cluster of >= {cfg.cluster_min_points} "
+        "points above the support plane)"
+    )
+
+
+def _finish(objects_full: list[np.ndarray], pts: np.ndarray, cfg: FilterConfig, removed: dict):
+    out, n_vox = [], 0
+    for o in objects_full:
+        k = voxel_downsample_indices(pts[o], cfg.voxel_size_m)
+        n_vox += len(o) - len(k)
+        out.append(o[k])
+    removed["voxel_downsample"] = n_vox
+    return out
+
+
+def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+    cam = cloud.camera
+    h, w = cloud.depth_m.shape
+    removed: dict[str, int] = {}
+    z = cloud.depth_m
+    good = range_mask(z, cfg.min_depth_m, cfg.max_depth_m)
+    removed["range"] = int(np.count_nonzero(z > 0) - np.count_nonzero(good))
+    if cfg.flying_pixels:
+        fly = flying_pixel_mask(
+            np.where(good, z, 0.0), cam.fx, k_sigma=cfg.flying_k_sigma,
+            radius_px=cfg.flying_radius_px, max_slope_deg=cfg.flying_max_slope_deg,
+            dilate_px=cfg.flying_dilate_px,
+        )
+        removed["flying_pixels"] = int(np.count_nonzero(fly))
+        good &= ~fly
+    good = good.reshape(-1)
+    cloud_of_pixel = -np.ones(h * w, dtype=np.int64)
+    cloud_of_pixel[cloud.pixel_index] = np.arange(len(cloud.pixel_index))
+    good &= cloud_of_pixel >= 0
+    pfull = np.zeros((h * w, 3))
+    pfull[cloud.pixel_index] = cloud.points_world
+    if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
+        gi = np.flatnonzero(good)
+        inside = np.zeros(h * w, dtype=bool)
+        inside[gi[box_indices(pfull[gi], np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))]] = True
+        removed["workspace"] = int(np.count_nonzero(good & ~inside))
+        good &= inside
+    # decimated grid
+    s = max(int(cfg.grid_stride), 1)
+    gshape = ((h + s - 1) // s, (w + s - 1) // s)
+    gpix = (np.arange(gshape[0])[:, None] * s * w + np.arange(gshape[1])[None, :] * s).ravel()
+    gpts = pfull[gpix]
+    cand = np.flatnonzero(good[gpix])
+    if len(cand) == 0:
+        raise DataError("no valid depth left after range clip and flying-pixel removal")
+    plane_eq = _find_support(gpts[cand], cfg, rng, cam.center_world) if cfg.support_plane else None
+    above = _above_support(gpts[cand], plane_eq, cfg)
+    removed["support_plane_grid"] = int(np.count_nonzero(~above))
+    cand = cand[above]
+    if len(cand) == 0:
+        raise DataError("no points left above the support plane")
+    if cfg.statistical_k > 0 or cfg.radius_min_neighbors > 0:
+        dist = organised_neighbor_distances(gpts, gshape, cand, cfg.window_px)
+        keep = np.ones(len(cand), dtype=bool)
+        if cfg.statistical_k > 0:
+            keep &= organised_statistical_keep(dist, cfg.statistical_k, cfg.statistical_std_ratio)
+            removed["statistical_outliers_grid"] = int(np.count_nonzero(~keep))
+        if cfg.radius_min_neighbors > 0:
+            rk = (dist <= cfg.radius_m).sum(axis=1) >= cfg.radius_min_neighbors
+            removed["radius_outliers_grid"] = int(np.count_nonzero(keep & ~rk))
+            keep &= rk
+        cand = cand[keep]
+    labels = organised_clusters(gpts, gshape, cand, cfg.cluster_tolerance_m, cfg.window_px)
+    # stride^2 full-resolution pixels stand behind each grid node
+    clusters = _order_clusters(labels, max(1, cfg.cluster_min_points // (s * s)),
+                               None if cfg.cluster_max_points is None
+                               else cfg.cluster_max_points // (s * s))
+    if cfg.max_objects:
+        clusters = clusters[: cfg.max_objects]
+    removed["small_clusters_grid"] = int(len(cand) - sum(len(c) for c in clusters))
+    if not clusters:
+        raise _no_objects(cfg)
+    # carry labels back to full resolution: each good pixel above the support takes the
+    # label of the nearest labelled grid node among its cell and the 8 around it
+    gl = -np.ones(gshape[0] * gshape[1], dtype=np.int64)
+    for k, c in enumerate(clusters):
+        gl[cand[c]] = k
+    fi = np.flatnonzero(good)
+    fi = fi[_above_support(pfull[fi], plane_eq, cfg)]
+    fv, fu = np.divmod(fi, w)
+    fp = pfull[fi]
+    best_l = -np.ones(len(fi), dtype=np.int64)
+    tol2 = cfg.cluster_tolerance_m**2
+    todo = np.arange(len(fi))
+    for dv, du in ((0, 0), (0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+        if len(todo) == 0:
+            break
+        gv, gu = fv[todo] // s + dv, fu[todo] // s + du
+        inb = (gv >= 0) & (gv < gshape[0]) & (gu >= 0) & (gu < gshape[1])
+        gnode = np.where(inb, gv * gshape[1] + gu, 0)
+        lab = np.where(inb, gl[gnode], -1)
+        diff = gpts[gnode] - fp[todo]
+        ok = (lab >= 0) & (np.einsum("ij,ij->i", diff, diff) <= tol2)
+        best_l[todo[ok]] = lab[ok]
+        todo = todo[~ok]
+    removed["unassigned"] = int(len(todo))
+    hit = best_l >= 0
+    order = np.argsort(best_l[hit], kind="stable")
+    pix_sorted = fi[hit][order]
+    bounds = np.searchsorted(best_l[hit][order], np.arange(len(clusters) + 1))
+    objects_full = [
+        np.sort(cloud_of_pixel[pix_sorted[bounds[k] : bounds[k + 1]]]) for k in range(len(clusters))
+    ]
+    objects = _finish(objects_full, cloud.points_world, cfg, removed)
+    objects = [o for o in objects if len(o) >= 4]
+    if not objects:
+        raise _no_objects(cfg)
+    return FilterResult(objects=objects, support_plane=plane_eq, removed=removed)
+
+
+def _filter_unorganised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+    removed: dict[str, int] = {}
+    pts = cloud.points_world
+    r = np.linalg.norm(pts - cloud.camera.center_world, axis=1)
+    idx = np.flatnonzero((r >= cfg.min_depth_m) & (r <= cfg.max_depth_m)).astype(np.int64)
+    removed["range"] = len(pts) - len(idx)
+    removed["flying_pixels"] = 0  # not applicable: the cloud has no image grid
+    if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
+        k = box_indices(pts[idx], np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))
+        removed["workspace"] = len(idx) - len(k)
+        idx = idx[k]
+    k = voxel_downsample_indices(pts[idx], cfg.voxel_size_m)
+    removed["voxel_downsample"] = len(idx) - len(k)
+    idx = idx[k]
+    if len(idx) == 0:
+        raise DataError("no points left after range clip")
+    plane_eq = _find_support(pts[idx], cfg, rng, cloud.camera.center_world) if cfg.support_plane else None
+    above = _above_support(pts[idx], plane_eq, cfg)
+    removed["support_plane"] = int(np.count_nonzero(~above))
+    idx = idx[above]
+    if cfg.statistical_k > 0:
+        k = statistical_outlier_indices(pts[idx], cfg.statistical_k, cfg.statistical_std_ratio)
+        removed["statistical_outliers"] = len(idx) - len(k)
+        idx = idx[k]
+    if cfg.radius_min_neighbors > 0:
+        k = radius_outlier_indices(pts[idx], cfg.radius_m, cfg.radius_min_neighbors)
+        removed["radius_outliers"] = len(idx) - len(k)
+        idx = idx[k]
+    if len(idx) == 0:
+        raise _no_objects(cfg)
+    clusters = euclidean_clusters(pts[idx], cfg.cluster_tolerance_m, cfg.cluster_min_points,
+                                  cfg.cluster_max_points)
+    if cfg.max_objects:
+        clusters = clusters[: cfg.max_objects]
+    removed["small_clusters"] = int(len(idx) - sum(len(c) for c in clusters))
+    if not clusters:
+        raise _no_objects(cfg)
+    return FilterResult(objects=[idx[c] for c in clusters], support_plane=plane_eq, removed=removed)
