@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.spatial import ConvexHull, QhullError
 
 from .dh import Capsule, CollisionPoint
 
@@ -31,48 +32,73 @@ def _enclosing_circle_centre(xy: np.ndarray) -> np.ndarray:
     return res.x if worst(res.x) < worst(start) else start
 
 
+def _capsule_along(
+    pts: np.ndarray, u: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray, float]:
+    """(volume, p0, p1, r) of the smallest enclosing capsule with axis direction u."""
+    u = u / np.linalg.norm(u)
+    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    t = pts @ u
+    xy = np.stack((pts @ e1, pts @ e2), axis=1)
+    c = _enclosing_circle_centre(xy)
+    rho2 = np.sum((xy - c) ** 2, axis=1)
+    r = float(np.sqrt(rho2.max()))
+    slack = np.sqrt(np.maximum(r * r - rho2, 0.0))
+    t0 = float(np.min(t + slack))
+    t1 = float(np.max(t - slack))
+    if t0 > t1:  # a ball holds everything: collapse to the middle
+        t0 = t1 = 0.5 * (t0 + t1)
+    volume = np.pi * r * r * (t1 - t0) + 4.0 / 3.0 * np.pi * r**3
+    origin = c[0] * e1 + c[1] * e2
+    return volume, origin + t0 * u, origin + t1 * u, r
+
+
 def fit_capsule(
-    points: np.ndarray, directions: np.ndarray | None = None
+    points: np.ndarray, directions: np.ndarray | None = None, refine: bool = False
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Smallest-volume enclosing capsule among a few candidate axis directions.
+    """A small-volume capsule enclosing all points.
 
     points : (k, 3) float64 mesh vertices, metres, in the frame the capsule is wanted.
     directions : (c, 3) candidate axis directions; default the three principal axes
         of the points and the three frame axes.
-    Returns (p0 (3,), p1 (3,), radius_m). For each direction the axis line goes
+    Returns (p0 (3,), p1 (3,), radius_m). For an axis direction the axis line goes
     through the centre of the smallest circle enclosing the projected points, the
     radius is the largest distance from that line, and the ends are pulled in as far
-    as the hemispherical caps still hold every point (so p0 == p1 for a ball).
+    as the hemispherical caps still hold every point (p0 == p1 for a ball); the
+    candidate of least volume wins. With `refine`, its direction is then improved by a
+    local search on the volume (for pieces not aligned with any candidate; volume may
+    then trade a larger radius for a shorter capsule, so links are measured without).
     All points are within radius_m (+1e-12) of segment p0–p1.
     """
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
         raise ValueError(f"points: expected (k >= 2, 3), got {pts.shape}")
-    if directions is None:
+    if directions is None:  # principal axes of all points (hull vertices skew them)
         centred = pts - pts.mean(axis=0)
         _, _, vt = np.linalg.svd(centred, full_matrices=False)
         directions = np.vstack((vt, np.eye(3)))
-    best = None
-    for u in np.asarray(directions, dtype=np.float64):
-        u = u / np.linalg.norm(u)
-        # orthonormal basis (u, e1, e2)
-        e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    try:  # a capsule is convex: enclosing the hull vertices encloses everything
+        pts = pts[ConvexHull(pts).vertices]
+    except QhullError:
+        pass
+    fits = [_capsule_along(pts, np.asarray(u, dtype=np.float64)) for u in directions]
+    best = min(fits, key=lambda f: f[0])
+    u0 = best[2] - best[1]
+    if refine and np.linalg.norm(u0) > 0:
+        u0 = u0 / np.linalg.norm(u0)
+        e1 = np.cross(u0, [1.0, 0.0, 0.0] if abs(u0[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
-        e2 = np.cross(u, e1)
-        t = pts @ u
-        xy = np.stack((pts @ e1, pts @ e2), axis=1)
-        c = _enclosing_circle_centre(xy)
-        rho2 = np.sum((xy - c) ** 2, axis=1)
-        r = float(np.sqrt(rho2.max()))
-        slack = np.sqrt(np.maximum(r * r - rho2, 0.0))
-        t0 = float(np.min(t + slack))
-        t1 = float(np.max(t - slack))
-        if t0 > t1:  # a ball holds everything: collapse to the middle
-            t0 = t1 = 0.5 * (t0 + t1)
-        volume = np.pi * r * r * (t1 - t0) + 4.0 / 3.0 * np.pi * r**3
-        if best is None or volume < best[0]:
-            origin = c[0] * e1 + c[1] * e2
-            best = (volume, origin + t0 * u, origin + t1 * u, r)
+        e2 = np.cross(u0, e1)
+
+        def volume(x: np.ndarray) -> float:
+            return _capsule_along(pts, u0 + x[0] * e1 + x[1] * e2)[0]
+
+        res = minimize(volume, np.zeros(2), method="Nelder-Mead", options={"xatol": 1e-5})
+        refined = _capsule_along(pts, u0 + res.x[0] * e1 + res.x[1] * e2)
+        if refined[0] < best[0]:
+            best = refined
     _, p0, p1, r = best
     return p0, p1, r
 
