@@ -75,8 +75,9 @@ class FilterConfig:
     """A plane with fewer inliers is not a support surface."""
     cluster_tolerance_m: float = 0.02
     """Points closer than this belong to the same object (4 voxels)."""
-    cluster_min_points: int = 40
-    """Smaller clusters are speckle/flying-pixel debris, not objects."""
+    cluster_min_points: int = 100
+    """Smaller clusters (full-resolution points) are speckle or flying-pixel debris, not
+    objects; 100 points is a 3 cm patch at 1.3 m."""
     cluster_max_points: int | None = None
     """Larger clusters are dropped (walls); None keeps all."""
     max_objects: int = 0

@@ -101,8 +101,8 @@ def voxel_downsample_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     n = len(points)
     if voxel_m <= 0 or n == 0:
         return np.arange(n, dtype=np.int64)
-    lo = np.array([points[:, i].min() for i in range(3)])  # column-wise: fast
-    keys = np.floor((points - lo) / voxel_m).astype(np.int64)
+    keys = np.floor(points / voxel_m).astype(np.int64)  # grid anchored at the origin
+    keys -= np.array([keys[:, i].min() for i in range(3)])  # column-wise: fast
     dims = np.array([keys[:, i].max() for i in range(3)]) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
     ibits = max(int(n - 1).bit_length(), 1)

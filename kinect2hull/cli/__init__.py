@@ -80,6 +80,21 @@ def emit(ctx: click.Context, summary: dict, human: str | None = None) -> None:
         click.echo(human)
 
 
+def _set_seed(ctx: click.Context, _param, value):
+    if value is not None:
+        obj = ctx.find_object(Context)
+        if obj is not None:
+            obj.seed = value
+    return value
+
+
+def seed_option(f):
+    """`--seed N` on a command; same as the group's --seed (the command's wins)."""
+    return click.option("--seed", "_seed", type=int, default=None, expose_value=False,
+                        callback=_set_seed, is_eager=True,
+                        help="Seed for every random step (overrides the global --seed).")(f)
+
+
 def opts_of(ctx: click.Context) -> Context:
     """The shared options object of the current invocation."""
     obj = ctx.find_object(Context)
