@@ -28,6 +28,7 @@ from .dh import (
     DHRow,
     RobotModel,
     SingularitySpec,
+    _positions,
     ee_pose,
     forward_kinematics,
     jacobian,
@@ -106,9 +107,8 @@ def collision_geometry(
     if frames is None:
         frames = forward_kinematics(model, q)
     k = model.capsule_links.shape[0]
-    seg_local = model.capsule_segments_local_m.reshape(2 * k, 3)
-    seg = points_positions(model, q, np.repeat(model.capsule_links, 2), seg_local, frames)
-    pts = points_positions(model, q, model.point_links, model.points_local_m, frames)
+    placed = _positions(frames, model.geometry_links, model.geometry_local_m)
+    seg, pts = placed[: 2 * k], placed[2 * k :]
     return CollisionGeometry(
         capsules=seg.reshape(k, 2, 3),
         radii=model.capsule_radii_m,

@@ -176,6 +176,9 @@ class RobotModel:
     point_links: np.ndarray = field(init=False, repr=False)
     points_local_m: np.ndarray = field(init=False, repr=False)
     point_min_distance_m: np.ndarray = field(init=False, repr=False)
+    has_prismatic: bool = field(init=False, repr=False)
+    geometry_links: np.ndarray = field(init=False, repr=False)
+    geometry_local_m: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.dh)
@@ -273,6 +276,19 @@ class RobotModel:
             "point_min_distance_m",
             _readonly([p.min_distance_m for p in self.collision_points]),
         )
+        set_(self, "has_prismatic", bool(np.any(self.prismatic)))
+        # capsule ends (2k) then collision points (m): one gather per cycle
+        set_(
+            self,
+            "geometry_links",
+            _readonly(
+                np.r_[np.repeat(self.capsule_links, 2), self.point_links], np.int64
+            ),
+        )
+        local = np.vstack(
+            (self.capsule_segments_local_m.reshape(2 * k, 3), self.points_local_m)
+        )
+        set_(self, "geometry_local_m", _readonly(local))
 
     @property
     def n_joints(self) -> int:
@@ -305,7 +321,7 @@ def check_q(model: RobotModel, q: Any) -> np.ndarray:
         raise ValueError(
             f"q: expected shape (..., {model.n_joints}) for {model.name}, got {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr.sum()):  # one reduction: NaN/inf propagate into the sum
         raise ValueError(f"q: holds NaN or inf: {arr.tolist()}")
     return arr
 
@@ -327,20 +343,31 @@ def forward_kinematics(model: RobotModel, q: Any) -> np.ndarray:
     `frames[-1] @ model.tool_transform` (see `ee_pose`).
     """
     q = check_q(model, q)
-    theta = np.where(
-        model.prismatic, model.theta_offset, model.sign * q + model.theta_offset
-    )
+    if model.has_prismatic:
+        theta = np.where(
+            model.prismatic, model.theta_offset, model.sign * q + model.theta_offset
+        )
+    else:
+        theta = model.sign * q + model.theta_offset
     c = np.cos(theta)[..., None, None]
     s = np.sin(theta)[..., None, None]
     mats = model._m0 + c * model._mc + s * model._ms
-    if np.any(model.prismatic):
-        mats = mats.copy()
+    if model.has_prismatic:
         mats[..., :, 2, 3] += np.where(model.prismatic, model.sign * q, 0.0)
+    # inclusive prefix product [base, A1, ..., An] -> [base, base A1, ...] in
+    # ceil(log2(n+1)) batched matmuls (Hillis-Steele scan) instead of n small ones
     n = model.n_joints
-    frames = np.zeros(q.shape[:-1] + (n + 1, 4, 4))
-    frames[..., 0, :, :] = model.base_transform
-    for i in range(n):
-        frames[..., i + 1, :, :] = frames[..., i, :, :] @ mats[..., i, :, :]
+    if q.ndim == 1:
+        base = model.base_transform[None]
+    else:
+        base = np.broadcast_to(model.base_transform, q.shape[:-1] + (1, 4, 4))
+    frames = np.concatenate((base, mats), axis=-3)
+    step = 1
+    while step <= n:
+        head = frames[..., :step, :, :]
+        tail = frames[..., :-step, :, :] @ frames[..., step:, :, :]
+        frames = np.concatenate((head, tail), axis=-3)
+        step *= 2
     return frames
 
 
@@ -376,6 +403,37 @@ def _as_points(p: Any, name: str) -> tuple[np.ndarray, bool]:
     return arr, single
 
 
+def _positions(frames: np.ndarray, li: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Unchecked: (m, 3) base-frame positions of link-local points."""
+    sel = frames[li]
+    return (sel[:, :3, :3] @ pts[:, :, None])[:, :, 0] + sel[:, :3, 3]
+
+
+# vec(skew(z)) = _SKEW @ z, so that skew(z) @ r = z × r
+_SKEW = np.zeros((9, 3))
+_SKEW[[7, 2, 3], [0, 1, 2]] = 1.0
+_SKEW[[5, 6, 1], [0, 1, 2]] = -1.0
+_SKEW.setflags(write=False)
+
+
+def _linear_jacobians(
+    model: RobotModel, frames: np.ndarray, li: np.ndarray, pts: np.ndarray
+) -> np.ndarray:
+    """Unchecked: (m, 3, n) Jacobians of base-frame points rigid with links li."""
+    n = model.n_joints
+    z = frames[:-1, :3, 2]  # (n, 3) axis of joint j+1
+    o = frames[:-1, :3, 3]  # (n, 3) a point on it
+    skews = (z @ _SKEW.T).reshape(3 * n, 3)  # rows: skew(z_j) stacked over j
+    zxo = (skews @ o.T).reshape(n, 3, n)[np.arange(n), :, np.arange(n)]  # z_j × o_j
+    # z_j × (p - o_j) = z_j × p - z_j × o_j, for all points and joints in one product
+    cols = (skews @ pts.T).reshape(n, 3, -1).transpose(2, 1, 0) - zxo.T[None]
+    if model.has_prismatic:
+        cols = np.where(model.prismatic[None, None, :], z.T[None], cols)
+    # joint j+1 moves link li iff j < li
+    weight = (np.arange(n)[None, :] < li[:, None]) * model.sign[None, :]
+    return cols * weight[:, None, :]
+
+
 def points_positions(
     model: RobotModel, q: Any, links: Any, p_local: Any, frames: np.ndarray | None = None
 ) -> np.ndarray:
@@ -388,8 +446,7 @@ def points_positions(
     li = _check_links(model, links, pts.shape[0])
     if frames is None:
         frames = forward_kinematics(model, q)
-    rot = frames[li, :3, :3]
-    return np.einsum("mij,mj->mi", rot, pts) + frames[li, :3, 3]
+    return _positions(frames, li, pts)
 
 
 def points_jacobians_world(
@@ -410,24 +467,7 @@ def points_jacobians_world(
     li = _check_links(model, links, pts.shape[0])
     if frames is None:
         frames = forward_kinematics(model, q)
-    n = model.n_joints
-    z = frames[:-1, :3, 2]  # (n, 3) axis of joint j+1
-    o = frames[:-1, :3, 3]  # (n, 3) a point on it
-    r = pts[:, None, :] - o[None, :, :]  # (m, n, 3)
-    zb = np.broadcast_to(z, r.shape)
-    cross = np.stack(
-        (
-            zb[..., 1] * r[..., 2] - zb[..., 2] * r[..., 1],
-            zb[..., 2] * r[..., 0] - zb[..., 0] * r[..., 2],
-            zb[..., 0] * r[..., 1] - zb[..., 1] * r[..., 0],
-        ),
-        axis=-1,
-    )
-    if np.any(model.prismatic):
-        cross = np.where(model.prismatic[None, :, None], zb, cross)
-    active = np.arange(n)[None, :] < li[:, None]  # joint j+1 moves link li iff j < li
-    cross = cross * (active[..., None] * model.sign[None, :, None])
-    return cross.transpose(0, 2, 1)
+    return _linear_jacobians(model, frames, li, pts)
 
 
 def points_positions_and_jacobians(
@@ -438,10 +478,12 @@ def points_positions_and_jacobians(
     The per-cycle call of the controllers: one FK, then numpy over all points.
     links : (m,) ints 0..n; p_local : (m, 3) metres in the links' DH frames.
     """
+    pts, _ = _as_points(p_local, "p_local")
+    li = _check_links(model, links, pts.shape[0])
     if frames is None:
         frames = forward_kinematics(model, q)
-    pos = points_positions(model, q, links, p_local, frames)
-    return pos, points_jacobians_world(model, q, links, pos, frames)
+    pos = _positions(frames, li, pts)
+    return pos, _linear_jacobians(model, frames, li, pos)
 
 
 def point_position(model: RobotModel, q: Any, link: int, p_local: Any) -> np.ndarray:
@@ -469,13 +511,15 @@ def jacobian(model: RobotModel, q: Any, frames: np.ndarray | None = None) -> np.
     """
     if frames is None:
         frames = forward_kinematics(model, q)
-    tool = (frames[-1] @ model.tool_transform)[:3, 3]
-    jv = points_jacobians_world(model, q, np.array([model.n_joints]), tool[None], frames)[
-        0
-    ]
-    z = frames[:-1, :3, 2]
-    jw = np.where(model.prismatic[:, None], 0.0, z * model.sign[:, None]).T
-    return np.vstack((jv, jw))
+    tool = frames[-1, :3, :3] @ model.tool_transform[:3, 3] + frames[-1, :3, 3]
+    jv = _linear_jacobians(model, frames, np.array([model.n_joints]), tool[None])[0]
+    if model.has_prismatic:
+        jw = np.where(
+            model.prismatic[:, None], 0.0, frames[:-1, :3, 2] * model.sign[:, None]
+        ).T
+    else:
+        jw = (frames[:-1, :3, 2] * model.sign[:, None]).T
+    return np.concatenate((jv, jw))
 
 
 def point_twist_jacobian(

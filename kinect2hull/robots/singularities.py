@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .dh import RobotModel, check_q, forward_kinematics, jacobian, points_jacobians_world
+from .dh import RobotModel, _linear_jacobians, check_q, forward_kinematics, jacobian
 
 #: |Jθ̇| below this (m/s or rad/s per rad/s) leaves the normal of eq. 3.1 undefined;
 #: it is then returned as zeros. Far below any real link-length × joint-rate product.
@@ -89,6 +89,13 @@ class SingularityState:
     normal: np.ndarray
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross costs ~10x more than this for one pair of 3-vectors
+    return np.array(
+        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    )
+
+
 def _axes(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # joint j (1-based) turns about z of frame j-1, through that frame's origin
     return frames[:-1, :3, 2], frames[:-1, :3, 3]
@@ -102,10 +109,10 @@ def _wrist(model: RobotModel, frames: np.ndarray, joints: tuple[int, ...]):
     z, _ = _axes(frames)
     a, b, c = (j - 1 for j in joints)
     za, zb, zc = z[a], z[b], z[c]
-    measure = float(np.dot(np.cross(za, zc), zb))
+    measure = float(np.dot(_cross(za, zc), zb))
     grad = np.zeros(model.n_joints)
     # only joint b changes the angle between axes a and c: dz_c/dθ_b = z_b × z_c
-    grad[b] = float(np.dot(np.cross(za, np.cross(zb, zc)), zb)) * model.sign[b]
+    grad[b] = float(np.dot(_cross(za, _cross(zb, zc)), zb)) * model.sign[b]
     return measure, grad, b
 
 
@@ -121,7 +128,7 @@ def _elbow(model: RobotModel, frames: np.ndarray, joints: tuple[int, ...], point
     nu, nv = np.linalg.norm(u), np.linalg.norm(v)
     if nu == 0 or nv == 0:
         raise ValueError(f"{model.name} elbow measure: a projected arm segment is zero")
-    sin_phi = float(np.dot(np.cross(u, v), axis) / (nu * nv))
+    sin_phi = float(np.dot(_cross(u, v), axis) / (nu * nv))
     cos_phi = float(np.dot(u, v) / (nu * nv))
     grad = np.zeros(model.n_joints)
     grad[j] = cos_phi * model.sign[j]  # joint j turns v about the axis by dθ_j
@@ -131,7 +138,7 @@ def _elbow(model: RobotModel, frames: np.ndarray, joints: tuple[int, ...], point
 def _shoulder(model: RobotModel, q, frames: np.ndarray, joints: tuple[int, ...], points):
     z, o = _axes(frames)
     j1, j2 = (j - 1 for j in joints)
-    n = np.cross(z[j1], z[j2])
+    n = _cross(z[j1], z[j2])
     norm = np.linalg.norm(n)
     if norm < 1e-9:
         raise ValueError(f"{model.name} shoulder measure: axes of joints 1, 2 parallel")
@@ -139,7 +146,7 @@ def _shoulder(model: RobotModel, q, frames: np.ndarray, joints: tuple[int, ...],
     link, p = points[0]
     w = _point(frames, link, p)
     measure = float(np.dot(n, w - o[j1]))
-    jw = points_jacobians_world(model, q, np.array([link]), w[None], frames)[0]
+    jw = _linear_jacobians(model, frames, np.array([link]), w[None])[0]
     grad = n @ jw
     grad[: j1 + 1] = 0.0  # joint 1 turns n and w together: the measure is invariant
     return measure, grad, j2
