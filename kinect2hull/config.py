@@ -48,10 +48,12 @@ class FilterConfig:
     grid_stride: int = 2
     """Organised clouds: outliers, plane and clustering run on every n-th pixel in u
     and v; labels are then carried back to every pixel."""
-    window_px: int = 2
-    """Organised clouds: image-window radius (grid pixels) for neighbour searches."""
-    statistical_k: int = 12
-    """Neighbours for statistical outlier removal (0 disables)."""
+    window_px: int = 1
+    """Organised clouds: image-window radius (grid pixels) for neighbour searches; 1
+    gives the 8-neighbourhood, ~6 mm apart at 1.5 m with grid_stride 2."""
+    statistical_k: int = 8
+    """Neighbours for statistical outlier removal (0 disables); organised clouds use at
+    most the (2 window_px + 1)^2 - 1 window neighbours."""
     statistical_std_ratio: float = 3.0
     """Points farther than mean + ratio * std of the k-NN distance are removed."""
     radius_m: float = 0.015

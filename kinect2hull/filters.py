@@ -49,42 +49,58 @@ def flying_pixel_mask(
     pass. True edge pixels are kept (they sit at one side of the jump, not between), so
     the object silhouette is not eroded; `dilate_px` can grow the mask anyway. A pixel
     whose depth differs from every valid 8-neighbour by more than T (r = 1) is speckle.
+
+    Only pixels whose local depth range exceeds the smallest threshold can be flagged,
+    so the tests run on those candidates alone (a few percent of a typical frame).
     """
-    z = np.asarray(depth_m, dtype=np.float32)
+    import cv2
+
+    z = np.ascontiguousarray(depth_m, dtype=np.float32)
     h, w = z.shape
     R = max(int(radius_px), 1)
-    zp = np.zeros((h + 2 * R, w + 2 * R), dtype=np.float32)
-    zp[R : R + h, R : R + w] = z
-
-    def nb(dv: int, du: int) -> np.ndarray:  # view: nb(dv, du)[v, u] = z[v + dv, u + du]
-        return zp[R + dv : R + dv + h, R + du : R + du + w]
-
     valid = z > 0
-    step = z * z / np.float32(KINECT_V1_DISPARITY_SUBPIXEL * KINECT_V1_BASELINE_M * fx_px)
-    base = (k_sigma * axial_sigma_m(z)).astype(np.float32) + step
-    slope = np.float32(np.tan(np.deg2rad(max_slope_deg)) / fx_px) * z
-    flagged = np.zeros((h, w), dtype=bool)
+    k = np.ones((2 * R + 1, 2 * R + 1), np.uint8)
+    zmax = cv2.dilate(z, k)
+    zmin = cv2.erode(np.where(valid, z, np.float32(np.inf)), k)
+    slope_k = float(np.tan(np.deg2rad(max_slope_deg)) / fx_px)
+    q_k = 1.0 / (KINECT_V1_DISPARITY_SUBPIXEL * KINECT_V1_BASELINE_M * fx_px)
+    zc = np.where(valid, z, 0.0)
+    t_min = k_sigma * axial_sigma_m(zc) + zc * zc * q_k + zc * slope_k
+    cand = np.flatnonzero((valid & (zmax - zmin > t_min)).reshape(-1))
+    flagged = np.zeros(h * w, dtype=bool)
+    if len(cand) == 0:
+        return flagged.reshape(h, w)
+    zp = np.zeros((h + 2 * R, w + 2 * R), dtype=np.float64)
+    zp[R : R + h, R : R + w] = z
+    zpf = zp.reshape(-1)
+    v, u = np.divmod(cand, w)
+    centre = (v + R) * (w + 2 * R) + (u + R)
+    zc = zpf[centre]
+    base = k_sigma * axial_sigma_m(zc) + zc * zc * q_k
+    slope = zc * slope_k
+    hit = np.zeros(len(cand), dtype=bool)
+    stride = w + 2 * R
     for r in range(1, int(radius_px) + 1):
         t = base + r * slope
         for dv, du in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            a, b = nb(dv * r, du * r), nb(-dv * r, -du * r)
+            off = r * (dv * stride + du)
+            a, b = zpf[centre + off], zpf[centre - off]
             lo, hi = np.minimum(a, b), np.maximum(a, b)
-            flagged |= (lo > 0) & (z - lo > t) & (hi - z > t)
+            hit |= (lo > 0) & (zc - lo > t) & (hi - zc > t)
     t1 = base + slope
-    n_valid = np.zeros((h, w), dtype=np.int8)
-    n_far = np.zeros((h, w), dtype=np.int8)
+    n_valid = np.zeros(len(cand), dtype=np.int8)
+    n_far = np.zeros(len(cand), dtype=np.int8)
     for dv in (-1, 0, 1):
         for du in (-1, 0, 1):
             if dv or du:
-                a = nb(dv, du)
+                a = zpf[centre + dv * stride + du]
                 ok = a > 0
                 n_valid += ok
-                n_far += ok & (np.abs(z - a) > t1)
-    flagged |= (n_valid >= 3) & (n_far == n_valid)
-    flagged &= valid
+                n_far += ok & (np.abs(zc - a) > t1)
+    hit |= (n_valid >= 3) & (n_far == n_valid)
+    flagged[cand[hit]] = True
+    flagged = flagged.reshape(h, w)
     if dilate_px > 0:
-        import cv2
-
         kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
         flagged = cv2.dilate(flagged.astype(np.uint8), kernel).astype(bool) & valid
     return flagged
@@ -185,7 +201,7 @@ def fit_plane_ransac(
     if n < 3:
         return None
     # score on a subsample for speed; refine on all points
-    sub = points if n <= 4000 else points[rng.choice(n, 4000, replace=False)]
+    sub = points if n <= 2000 else points[rng.choice(n, 2000, replace=False)]
     tri = rng.integers(0, len(sub), size=(iterations, 3))
     a, b, c = sub[tri[:, 0]], sub[tri[:, 1]], sub[tri[:, 2]]
     nrm = np.cross(b - a, c - a)
@@ -202,13 +218,16 @@ def fit_plane_ransac(
     scores = (np.abs(sub @ nrm.T + d) <= threshold_m).sum(axis=0)
     best = int(np.argmax(scores))
     normal, off = nrm[best], d[best]
-    for _ in range(3):  # refine: fit to inliers, re-select inliers
-        inl = np.flatnonzero(np.abs(points @ normal + off) <= threshold_m)
+    # refine: least squares on the inliers of a fixed subsample (5000 points pin a
+    # plane far below sensor noise), then select inliers among all points once
+    ref = points if n <= 5000 else points[rng.choice(n, 5000, replace=False)]
+    for _ in range(3):
+        inl = np.flatnonzero(np.abs(ref @ normal + off) <= threshold_m)
         if len(inl) < 3:
             return None
-        centre = points[inl].mean(axis=0)
-        _, _, vt = np.linalg.svd(points[inl] - centre, full_matrices=False)
-        normal = vt[2]
+        centre = ref[inl].mean(axis=0)
+        dev = ref[inl] - centre
+        normal = np.linalg.eigh(dev.T @ dev)[1][:, 0]  # smallest-variance direction
         off = -float(normal @ centre)
     if viewpoint is not None:
         if normal @ np.asarray(viewpoint) + off < 0:
@@ -473,20 +492,24 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     cloud_of_pixel = -np.ones(h * w, dtype=np.int64)
     cloud_of_pixel[cloud.pixel_index] = np.arange(len(cloud.pixel_index))
     good &= cloud_of_pixel >= 0
-    pfull = np.zeros((h * w, 3))
-    pfull[cloud.pixel_index] = cloud.points_world
+    pw = cloud.points_world
+
+    def pts_of(pixels: np.ndarray) -> np.ndarray:  # world points of good pixels
+        return pw[cloud_of_pixel[pixels]]
+
     if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
         gi = np.flatnonzero(good)
         inside = np.zeros(h * w, dtype=bool)
-        inside[gi[box_indices(pfull[gi], np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))]] = True
+        inside[gi[box_indices(pts_of(gi), np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))]] = True
         removed["workspace"] = int(np.count_nonzero(good & ~inside))
         good &= inside
     # decimated grid
     s = max(int(cfg.grid_stride), 1)
     gshape = ((h + s - 1) // s, (w + s - 1) // s)
     gpix = (np.arange(gshape[0])[:, None] * s * w + np.arange(gshape[1])[None, :] * s).ravel()
-    gpts = pfull[gpix]
     cand = np.flatnonzero(good[gpix])
+    gpts = np.zeros((len(gpix), 3))
+    gpts[cand] = pts_of(gpix[cand])
     if len(cand) == 0:
         raise DataError("no valid depth left after range clip and flying-pixel removal")
     plane_eq = _find_support(gpts[cand], cfg, rng, cam.center_world) if cfg.support_plane else None
@@ -521,10 +544,17 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     gl = -np.ones(gshape[0] * gshape[1], dtype=np.int64)
     for k, c in enumerate(clusters):
         gl[cand[c]] = k
+    # only pixels next to a labelled grid node can take a label
+    import cv2
+
+    near = cv2.dilate((gl >= 0).astype(np.uint8).reshape(gshape), np.ones((3, 3), np.uint8))
     fi = np.flatnonzero(good)
-    fi = fi[_above_support(pfull[fi], plane_eq, cfg)]
     fv, fu = np.divmod(fi, w)
-    fp = pfull[fi]
+    sel = near.reshape(-1)[(fv // s) * gshape[1] + fu // s] > 0
+    fi, fv, fu = fi[sel], fv[sel], fu[sel]
+    fp = pts_of(fi)
+    sel = _above_support(fp, plane_eq, cfg)
+    fi, fv, fu, fp = fi[sel], fv[sel], fu[sel], fp[sel]
     best_l = -np.ones(len(fi), dtype=np.int64)
     tol2 = cfg.cluster_tolerance_m**2
     todo = np.arange(len(fi))

@@ -76,6 +76,26 @@ def backproject(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.nda
     return pts, pix.astype(np.int64)
 
 
+_RAYS_CACHE: dict[bytes, np.ndarray] = {}
+
+
+def world_rays(camera: Camera) -> np.ndarray:
+    """(h*w, 3) world-frame ray directions (optical-frame z = 1) per pixel, cached per
+    camera: back-projection then costs one multiply-add per point, no per-frame
+    rotation."""
+    key = np.array([camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy],
+                   dtype=np.float64).tobytes() + camera.camera2world.tobytes()
+    rays = _RAYS_CACHE.get(key)
+    if rays is None:
+        r = camera.ray_directions().reshape(-1, 3)
+        rays = r @ camera.camera2world[:3, :3].T
+        rays.setflags(write=False)
+        if len(_RAYS_CACHE) > 8:
+            _RAYS_CACHE.clear()
+        _RAYS_CACHE[key] = rays
+    return rays
+
+
 def cloud_from_depth(
     depth_raw: np.ndarray, camera: Camera, color: np.ndarray | None = None
 ) -> Cloud:
@@ -88,9 +108,11 @@ def cloud_from_depth(
             f"colour image is {color.shape[1]}x{color.shape[0]} but depth is "
             f"{depth_m.shape[1]}x{depth_m.shape[0]}"
         )
-    pts_cam, pix = backproject(depth_m, camera)
+    flat = depth_m.reshape(-1)
+    pix = np.flatnonzero(flat > 0).astype(np.int64)
+    pts = world_rays(camera)[pix] * flat[pix, None] + camera.camera2world[:3, 3]
     colors = None if color is None else color.reshape(-1, 3)[pix]
-    return Cloud(transform_points(camera.camera2world, pts_cam), pix, colors, depth_m, camera)
+    return Cloud(pts, pix, colors, depth_m, camera)
 
 
 def estimate_intrinsics(points_grid: np.ndarray) -> tuple[float, float, float, float]:
