@@ -1,0 +1,164 @@
+"""Single-view completion: give each visible surface patch the volume hidden behind it.
+
+A Kinect sees only the front of an object, and the hull of the visible patch alone
+under-estimates the obstacle (unsafe). Methods (a design choice, REFERENCE §2):
+
+- "extrude": each surface point is extruded away from the camera by a thickness T
+  along the part's mean viewing ray, made parallel to the support plane when one is
+  given (so the extrusion neither digs into the table nor lifts off it). The part is
+  assumed at least as deep along the view as it is wide across it (times
+  `depth_factor`), and T is what the visible points do not already show of that
+  depth: T = depth_factor * width - seen_depth, clipped to [min_thickness_m,
+  max_thickness_m]. For a body of revolution seen from the side (radius R: width 2R,
+  seen depth R) T = R, exactly what the hull needs to reach the far side; for a box
+  whose top face is seen, the seen depth is nearly its full depth and T is small.
+  Parts of an object that rests on the support plane (its lowest point within
+  `ground_contact_m`) are also dropped vertically onto it: the space under a seen
+  surface of a standing object down to the table is occluded or solid (a bottle neck
+  stands on its shoulder), so a dropped part is conservative; and with an
+  elevated camera the top face then fixes a box's full footprint. The drop goes
+  `ground_below_m` below the fitted plane (the fit is good to about a millimetre;
+  reaching into the table is harmless). Edge filters and mixed pixels eat about a
+  pixel of every silhouette, so the completed set is widened by `silhouette_px`
+  pixels (at the part's depth) on each side across the view and upward (Minkowski
+  sum with segments), and the width used for T includes that.
+- "plane": extrude along the full viewing ray down to the support plane (the shadow
+  volume; strictly conservative for anything standing on the table, but long behind
+  tall objects). Falls back to "extrude" without a support plane.
+- "none": the visible points only (not conservative; for comparisons).
+
+The completed points are used only to build hulls; they never replace the observed
+points or their labels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .errors import ConfigError
+
+COMPLETION_METHODS = ("extrude", "plane", "none")
+
+
+@dataclass(frozen=True)
+class CompletionParams:
+    """Completion parameters (a view of `SegmentConfig`)."""
+
+    method: str
+    depth_factor: float
+    min_thickness_m: float
+    max_thickness_m: float
+    ground_contact_m: float
+    ground_below_m: float
+    silhouette_px: float
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(n, 1e-12)
+
+
+def _hull_vertices(pts: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of (n, 3) points, or the points if it is flat."""
+    if len(pts) < 16:
+        return pts
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return pts
+
+
+def plane_height(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(n,) signed height of (n, 3) points above plane [a, b, c, d] (unit normal)."""
+    return points @ plane[:3] + plane[3]
+
+
+def complete_points(
+    points: np.ndarray,
+    eye: np.ndarray,
+    support_plane: np.ndarray | None,
+    p: CompletionParams,
+    pixel_m: float = 0.0,
+    base_height_m: float | None = None,
+) -> tuple[np.ndarray, dict]:
+    """Completed (k, 3) world points for one part's (n, 3) visible world points.
+
+    `eye` is the camera centre in the world frame; `pixel_m` the size of one pixel at
+    the part's depth (depth / fx), metres; `base_height_m` the height of the whole
+    object's lowest point above the support plane (None: this part's own lowest point).
+    Returns the points and a dict for the hull's meta: "completion",
+    "completion_thickness_m", "silhouette_growth_m", "completion_dropped_to_plane".
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    info = {
+        "completion": p.method,
+        "completion_thickness_m": 0.0,
+        "completion_dropped_to_plane": False,
+    }
+    if p.method == "none":
+        return pts, info
+    if p.method not in ("extrude", "plane"):
+        raise ConfigError(
+            f"completion method: expected one of {', '.join(COMPLETION_METHODS)}, "
+            f"got {p.method!r}"
+        )
+    ray = _unit(pts - eye)
+    if support_plane is not None:
+        n = np.asarray(support_plane[:3], dtype=np.float64)
+        h = pts @ n + support_plane[3]
+    if p.method == "plane" and support_plane is not None:
+        # along the ray until the plane: x + s ray with n.(x + s ray) + d = 0
+        down = ray @ n
+        s = np.where(down < -1e-6, -h / np.minimum(down, -1e-6), p.max_thickness_m)
+        s = np.clip(s, 0.0, p.max_thickness_m)
+        info["completion_thickness_m"] = float(s.max())
+        return np.vstack([pts, pts + s[:, None] * ray]), info
+    if p.method == "plane":
+        info["completion"] = "extrude"  # no support plane: say what was really done
+    # one direction per part: the mean viewing ray, made horizontal when the support
+    # plane is known. A single direction makes the completion affine in the points, so
+    # the hull of the completed set only depends on the hull vertices of the visible
+    # points (computed first: ~50 points instead of thousands).
+    mean_dir = _unit(ray.mean(axis=0))
+    if support_plane is not None:
+        flat = mean_dir - (mean_dir @ n) * n
+        if np.linalg.norm(flat) > 1e-3:  # else the camera looks straight down
+            mean_dir = _unit(flat)
+    pts = _hull_vertices(pts)
+    up = n if support_plane is not None else np.array([0.0, 0.0, 1.0])
+    across = np.cross(up, mean_dir)
+    if np.linalg.norm(across) < 1e-6:  # viewing along `up`: any perpendicular will do
+        across = np.cross(mean_dir, [1.0, 0.0, 0.0])
+        if np.linalg.norm(across) < 1e-6:
+            across = np.cross(mean_dir, [0.0, 1.0, 0.0])
+    across = _unit(across)
+    # silhouette pixels lost to edge filters and mixed pixels: the true outline is about
+    # `silhouette_px` pixels wider on each side than the observed one
+    g = p.silhouette_px * pixel_m
+    width = (float(np.ptp(pts @ across)) if len(pts) else 0.0) + 2.0 * g
+    seen_depth = float(np.ptp(pts @ mean_dir)) if len(pts) else 0.0
+    # assume the part is at least as deep (along the view) as it is wide, and extrude by
+    # what the visible points do not already show of that depth
+    t = np.clip(p.depth_factor * width - seen_depth, p.min_thickness_m, p.max_thickness_m)
+    info["completion_thickness_m"] = float(t)
+    info["silhouette_growth_m"] = float(g)
+    out = np.vstack([pts, pts + t * mean_dir])
+    if g > 0:
+        # Minkowski sum with segments: +-g across the view, +g up (the far/top edge)
+        out = np.vstack([out, out + g * across, out - g * across])
+        out = np.vstack([out, out + g * up])
+    base = (
+        float(h.min())
+        if base_height_m is None and support_plane is not None
+        else base_height_m
+    )
+    if support_plane is not None and base <= p.ground_contact_m:
+        hb = out @ n + support_plane[3]
+        # down to just below the fitted plane: the fit is good to about a millimetre
+        low = out - (hb + p.ground_below_m)[:, None] * n
+        out = np.vstack([out, low])
+        info["completion_dropped_to_plane"] = True
+    return out, info

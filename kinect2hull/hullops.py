@@ -1,0 +1,202 @@
+"""Operations on convex hulls: bounded-vertex hulls, plane offsets, union volume.
+
+`bounded_hull` is the one constructor used by segmentation: it returns a convex
+polytope that contains every input point, optionally inflated by a margin, with at
+most `max_vertices` vertices.
+
+Margins: the exact offset of a polytope by a ball (Minkowski sum) has rounded edges
+and is not a polytope. Moving every facet plane outward by the margin gives a polytope
+that *contains* that Minkowski sum (each facet plane of the sum's polyhedral hull is
+tangent to the rounded sum), so the result is conservative: every point within the
+margin of the hull is inside, plus some extra volume near sharp vertices.
+
+Vertex cap: a polytope cut out by F halfspaces has at most 2F - 4 vertices (Euler's
+formula for a simple polytope, tight when every vertex has degree 3). So keeping at most
+F = (max_vertices + 4) // 2 facet normals and placing each plane at the support value
+of the points (plus margin) bounds the vertex count *and* contains every point exactly,
+whatever normals are chosen.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from .constants import INSIDE_TOL_M
+from .errors import DataError
+from .hulls import Hull, dedup_planes, hull_from_points
+from .validate import check_points
+
+#: Qhull options for halfspace intersection: "QJ" is not used because joggling moves
+#: planes; the intersection vertices are exact up to float rounding (~1e-15 m).
+_HS_OPTIONS = "Qt"
+
+
+def _facet_areas(ch: ConvexHull) -> np.ndarray:
+    p = ch.points
+    s = ch.simplices
+    return 0.5 * np.linalg.norm(
+        np.cross(p[s[:, 1]] - p[s[:, 0]], p[s[:, 2]] - p[s[:, 0]]), axis=1
+    )
+
+
+def select_normals(normals: np.ndarray, weights: np.ndarray, k: int) -> np.ndarray:
+    """Pick `k` of (m, 3) unit normals spread over the sphere (farthest-point order).
+
+    Starts from the normal with the largest weight (facet area) and repeatedly adds the
+    normal farthest in angle from those already chosen, so flat sides with large area
+    keep their exact plane and curved regions get evenly spaced planes. Deterministic.
+    Returns indices (k,) int64.
+    """
+    m = len(normals)
+    if k >= m:
+        return np.arange(m, dtype=np.int64)
+    chosen = np.zeros(k, dtype=np.int64)
+    chosen[0] = int(np.argmax(weights))
+    best_cos = normals @ normals[chosen[0]]
+    for i in range(1, k):
+        # farthest in angle = smallest max-cosine; ties broken by larger weight
+        score = best_cos - 1e-9 * weights / max(float(weights.max()), 1e-300)
+        nxt = int(np.argmin(score))
+        chosen[i] = nxt
+        best_cos = np.maximum(best_cos, normals @ normals[nxt])
+    return chosen
+
+
+def polytope_from_planes(planes: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    """Vertices (k, 3) of the bounded polytope `planes @ [x, 1] <= 0` around `interior`.
+
+    Raises DataError if the planes do not bound a region with `interior` strictly inside.
+    """
+    planes = np.asarray(planes, dtype=np.float64)
+    slack = planes[:, :3] @ interior + planes[:, 3]
+    if not np.all(slack < 0):
+        raise DataError("hull planes: interior point is not strictly inside")
+    try:
+        hs = HalfspaceIntersection(planes, interior, qhull_options=_HS_OPTIONS)
+    except QhullError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "qhull failed"
+        raise DataError(f"hull planes: halfspace intersection failed: {first}") from None
+    v = hs.intersections
+    if not np.all(np.isfinite(v)) or np.abs(v).max() > 1e6:
+        raise DataError("hull planes: the planes do not bound a finite polytope")
+    return v
+
+
+def bounded_hull(
+    points: np.ndarray,
+    hull_id: str,
+    object_index: int,
+    margin_m: float = 0.0,
+    max_vertices: int = 64,
+    n_points: int | None = None,
+    meta: dict | None = None,
+) -> Hull:
+    """Convex polytope containing all (n, 3) `points` (metres), inflated by `margin_m`.
+
+    With margin 0 and at most `max_vertices` hull vertices, this is the exact convex
+    hull. Otherwise the facet normals of the exact hull (at most
+    (max_vertices + 4) // 2 of them, chosen by `select_normals`) are kept and each plane
+    is moved to touch the points and then outward by `margin_m`; the result contains
+    every point with at least `margin_m` clearance in every kept normal direction and
+    has at most `max_vertices` vertices. `meta` gains "vertex_capped".
+    """
+    pts = check_points(points, name=f"hull {hull_id} points")
+    if max_vertices < 4:
+        raise DataError(f"hull {hull_id}: max_vertices must be >= 4, got {max_vertices}")
+    exact = hull_from_points(pts, hull_id, object_index, n_points=n_points, meta=meta)
+    if margin_m <= 0.0 and len(exact.vertices) <= max_vertices:
+        exact.meta["vertex_capped"] = False
+        return exact
+    hv = exact.vertices
+    ch = ConvexHull(hv)
+    normals = ch.equations[:, :3]
+    areas = _facet_areas(ch)
+    # merge coplanar facets (triangles of one flat side) before choosing, summing area
+    key = np.round(ch.equations, 7)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    order = np.argsort(first)  # order of first occurrence: deterministic
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    uniq_normals = normals[first[order]]
+    uniq_area = np.bincount(rank[inv], weights=areas, minlength=len(order))
+    f_max = (max_vertices + 4) // 2
+    capped = len(uniq_normals) > f_max
+    sel = select_normals(uniq_normals, uniq_area, f_max)
+    n_sel = uniq_normals[sel]
+    n_sel = n_sel / np.linalg.norm(n_sel, axis=1, keepdims=True)
+    offsets = -(hv @ n_sel.T).max(axis=0) - margin_m
+    planes = np.column_stack([n_sel, offsets])
+    interior = hv.mean(axis=0)
+    try:
+        verts = polytope_from_planes(planes, interior)
+    except DataError:
+        # too few spread normals to bound the region: add the six axis directions
+        axes = np.vstack([np.eye(3), -np.eye(3)])
+        extra = np.column_stack([axes, -(hv @ axes.T).max(axis=0) - margin_m])
+        keep = max(f_max - 6, 4)
+        planes = np.vstack([planes[:keep], extra])
+        verts = polytope_from_planes(planes, interior)
+        capped = True
+    out = hull_from_points(
+        verts, hull_id, object_index, n_points=exact.n_points, meta=exact.meta
+    )
+    if len(out.vertices) > max_vertices:  # degenerate vertices split by rounding
+        raise DataError(
+            f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(out.vertices)})"
+        )
+    out.meta["vertex_capped"] = bool(capped)
+    return out
+
+
+def inflate_hull(hull: Hull, margin_m: float, max_vertices: int = 64) -> Hull:
+    """`hull` with every plane moved outward by `margin_m` (conservative offset)."""
+    return bounded_hull(
+        hull.vertices,
+        hull.id,
+        hull.object,
+        margin_m=margin_m,
+        max_vertices=max_vertices,
+        n_points=hull.n_points,
+        meta=dict(hull.meta),
+    )
+
+
+def inside_any(
+    hulls: list[Hull], points: np.ndarray, tol_m: float = INSIDE_TOL_M
+) -> np.ndarray:
+    """(n,) bool: points inside at least one hull (plane test with tolerance `tol_m`)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = np.zeros(len(pts), dtype=bool)
+    for h in hulls:
+        rest = ~out
+        if not rest.any():
+            break
+        out[rest] = h.contains(pts[rest], tol_m=tol_m)
+    return out
+
+
+def union_volume_mc(
+    hulls: list[Hull], rng: np.random.Generator, n_samples: int = 200_000
+) -> tuple[float, float]:
+    """Monte-Carlo volume of the union of `hulls` (m^3) and its standard error (m^3).
+
+    Samples uniformly in the bounding box of all hull vertices; the standard error is
+    box_volume * sqrt(p (1 - p) / n).
+    """
+    if not hulls:
+        return 0.0, 0.0
+    allv = np.vstack([h.vertices for h in hulls])
+    lo, hi = allv.min(axis=0), allv.max(axis=0)
+    box = float(np.prod(hi - lo))
+    if box <= 0:
+        return 0.0, 0.0
+    x = lo + rng.random((n_samples, 3)) * (hi - lo)
+    p = float(inside_any(hulls, x, tol_m=0.0).mean())
+    return box * p, box * float(np.sqrt(p * (1.0 - p) / n_samples))
+
+
+def planes_of(hull: Hull) -> np.ndarray:
+    """Deduplicated (p, 4) planes of a hull (re-derived from its vertices)."""
+    return dedup_planes(ConvexHull(hull.vertices).equations)

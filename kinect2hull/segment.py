@@ -1,0 +1,449 @@
+"""Object clouds to convex pieces: the pure core of the `segment` stage.
+
+One entry point, `decompose_objects` (hulls only), and `decompose_objects_labeled`
+(hulls plus per-point part labels, so every hull traces back to its pixels). Methods:
+
+- "wcseg" (default): line-of-sight weak-convex segmentation (`wcseg.py`), then
+  single-view completion (`completion.py`) and a vertex-capped, optionally inflated
+  hull per part (`hullops.bounded_hull`).
+- "coacd": completion of the whole object, watertight voxel mesh, CoACD in a guarded
+  subprocess (`decompose.py`), the same hull post-processing per CoACD part.
+
+Hull ids are `obj{object}-p{k}` with parts ordered by the height of their visible
+points' centroid above the support plane (world z without one), ties by point count
+(larger first), then by label: stable for the same input and seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .camera import Camera
+from .completion import COMPLETION_METHODS, CompletionParams, complete_points
+from .errors import ConfigError, DataError
+from .hullops import bounded_hull
+from .hulls import Hull
+from .validate import check_choice, check_nonnegative, check_points, check_positive
+from .wcseg import LosParams, free_space_image, wcseg
+
+METHODS = ("wcseg", "coacd")
+
+
+@dataclass(frozen=True)
+class ObjectCloud:
+    """The points of one object (cluster) after filtering and table removal.
+
+    points_world : (n, 3) float64, metres, world frame.
+    pixel_index : (n,) int64, flat row-major pixel index (v * width + u) of each point
+        in the depth image, or -1 for every point when the cloud is unorganised.
+    object : int, index of the object in the frame.
+    """
+
+    points_world: np.ndarray
+    pixel_index: np.ndarray
+    object: int
+
+    def __post_init__(self) -> None:
+        pts = check_points(
+            self.points_world, name=f"object {self.object} points", allow_empty=True
+        )
+        pix = np.asarray(self.pixel_index, dtype=np.int64).reshape(-1)
+        if len(pix) != len(pts):
+            raise DataError(
+                f"object {self.object}: {len(pix)} pixel indices for {len(pts)} points"
+            )
+        object.__setattr__(self, "points_world", pts)
+        object.__setattr__(self, "pixel_index", pix)
+        object.__setattr__(self, "object", int(self.object))
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Parameters of the convex-piece stage. Lengths in metres.
+
+    Defaults were chosen on ray-cast Kinect scenes and checked on the TUM fr2 desk and
+    PCL milk/bottles frames; they are not tuned per scene.
+    """
+
+    method: str = "wcseg"
+    """"wcseg" (line-of-sight segmentation, fast) or "coacd" (mesh + CoACD, slow)."""
+    tau: float = 0.95
+    """Weak-convexity threshold: parts merge while their union's convexity rank (and
+    the cross rank between them) stays >= tau. 1 = strictly convex."""
+    n_samples: int = 128
+    """Most points sampled per object (farthest-point) for the line-of-sight graph."""
+    min_samples: int = 24
+    """Fewest samples per object; objects that give fewer are one part."""
+    points_per_sample: int = 12
+    """Object points per sample below `n_samples` (small clutter gets fewer samples)."""
+    n_segment_samples: int = 6
+    """Interior points tested on each sample-pair segment."""
+    normal_k: int = 12
+    """Neighbours of the local plane fit (smoothed position and normal per point)."""
+    normal_tol_m: float = 0.003
+    """Constant part of the normal-test tolerance: a segment point farther than this
+    plus `normal_tol_sigma` * sigma_z(range) in front of its nearest (smoothed) surface
+    point, along that point's outward normal, is outside."""
+    normal_tol_sigma: float = 1.5
+    """Multiple of the Kinect axial noise added to the normal-test tolerance."""
+    free_space_tol_m: float = 0.006
+    """Constant part of the free-space tolerance: a segment point is in seen free space
+    when the measured depth at its pixel exceeds its depth by more than this plus
+    `free_space_tol_sigma` * sigma_z(z)."""
+    free_space_tol_sigma: float = 3.0
+    """Multiple of the Kinect axial noise sigma_z(z) added to the free-space tolerance."""
+    free_space_erode_px: int = 2
+    """Min-filter radius (pixels) on the depth image before the free-space test, so
+    silhouette rounding never opens a false line of sight."""
+    lookup_voxel_m: float = 0.004
+    """Voxel size of the nearest-surface-point lookup table (grown for large objects
+    to stay within `lookup_max_cells`)."""
+    lookup_max_cells: int = 20000
+    """Cap on the lookup table size per object."""
+    n_clusters_max: int = 10
+    """Spectral over-segmentation size before merging (the final count is found)."""
+    min_part_fraction: float = 0.05
+    """Parts with fewer samples than this fraction join the part they see best."""
+    max_surface_points: int = 1500
+    """Points per object used as the surface for the normal test (random subset)."""
+    max_parts: int = -1
+    """Cap on parts per object for wcseg (-1 = no cap); extra parts merge best-first."""
+    completion: str = "extrude"
+    """Single-view completion: "extrude", "plane" or "none" (see completion.py)."""
+    completion_depth_factor: float = 1.0
+    """Extrusion thickness = factor * half the visible width of the part."""
+    min_thickness_m: float = 0.01
+    """Lower bound of the extrusion thickness."""
+    max_thickness_m: float = 0.3
+    """Upper bound of the extrusion thickness (and of "plane" extrusion)."""
+    ground_contact_m: float = 0.02
+    """A part whose lowest point is within this height of the support plane rests on
+    it and is also dropped vertically onto it."""
+    ground_below_m: float = 0.002
+    """Dropped parts reach this far below the fitted support plane (its fit error)."""
+    silhouette_px: float = 2.0
+    """Pixels of silhouette assumed lost per side (edge filter, mixed pixels); the
+    completion widens each part by this many pixels at its depth."""
+    denoise_k: int = 8
+    """Hulls are built from positions averaged over this many neighbours (1 = raw)."""
+    margin_m: float = 0.0
+    """Safety margin: hull planes are moved outward by this (conservative offset)."""
+    max_vertices: int = 64
+    """Vertex cap per hull (physics engines want <= 64); capped hulls still contain
+    every point (see hullops.bounded_hull)."""
+    coacd_threshold: float = 0.05
+    """CoACD concavity threshold (smaller = more parts)."""
+    max_hulls: int = -1
+    """CoACD max_convex_hull per object (-1 = no cap)."""
+    coacd_voxel_m: float = 0.005
+    """Voxel size of the occupancy grid meshed for CoACD."""
+    coacd_timeout_s: float = 300.0
+    """Wall-time limit for the CoACD subprocess (all objects of a frame)."""
+    min_object_points: int = 10
+    """Objects with fewer points are skipped (reported in `Decomposition.skipped`)."""
+
+    def __post_init__(self) -> None:
+        check_choice(self.method, METHODS, "segment method")
+        check_choice(self.completion, COMPLETION_METHODS, "completion method")
+        if not 0.0 < float(self.tau) <= 1.0:
+            raise ConfigError(f"segment tau: must be in (0, 1], got {self.tau!r}")
+        for name in (
+            "n_samples",
+            "min_samples",
+            "points_per_sample",
+            "n_segment_samples",
+            "normal_k",
+            "n_clusters_max",
+            "max_surface_points",
+            "lookup_max_cells",
+            "denoise_k",
+            "min_object_points",
+        ):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ConfigError(
+                    f"segment {name}: must be a positive integer, got {v!r}"
+                )
+        if not isinstance(self.max_vertices, (int, np.integer)) or self.max_vertices < 8:
+            raise ConfigError(
+                f"segment max_vertices: must be an integer >= 8, got "
+                f"{self.max_vertices!r}"
+            )
+        for name in ("max_hulls", "max_parts"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or (v < 1 and v != -1):
+                raise ConfigError(
+                    f"segment {name}: must be -1 or a positive integer, got {v!r}"
+                )
+        for name in (
+            "lookup_voxel_m",
+            "completion_depth_factor",
+            "min_thickness_m",
+            "max_thickness_m",
+            "coacd_threshold",
+            "coacd_voxel_m",
+            "coacd_timeout_s",
+        ):
+            check_positive(getattr(self, name), f"segment {name}")
+        for name in (
+            "normal_tol_m",
+            "free_space_tol_m",
+            "free_space_tol_sigma",
+            "normal_tol_sigma",
+            "ground_contact_m",
+            "margin_m",
+            "ground_below_m",
+            "silhouette_px",
+            "min_part_fraction",
+            "free_space_erode_px",
+        ):
+            check_nonnegative(getattr(self, name), f"segment {name}")
+        if self.min_thickness_m > self.max_thickness_m:
+            raise ConfigError("segment min_thickness_m: must not exceed max_thickness_m")
+
+    def los_params(self) -> LosParams:
+        names = {f.name for f in fields(LosParams)}
+        return LosParams(**{k: getattr(self, k) for k in names})
+
+    def completion_params(self) -> CompletionParams:
+        return CompletionParams(
+            method=self.completion,
+            depth_factor=self.completion_depth_factor,
+            min_thickness_m=self.min_thickness_m,
+            max_thickness_m=self.max_thickness_m,
+            ground_contact_m=self.ground_contact_m,
+            ground_below_m=self.ground_below_m,
+            silhouette_px=self.silhouette_px,
+        )
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """Result of `decompose_objects_labeled`.
+
+    hulls : list[Hull], all objects, ordered by object then part.
+    labels : dict object index -> (n,) int64 part index k of each input point of that
+        object (hull id f"obj{object}-p{k}"), -1 for points in no hull.
+    skipped : list[str], one line per object or part that produced no hull, and why.
+    """
+
+    hulls: list[Hull]
+    labels: dict[int, np.ndarray]
+    skipped: list[str] = field(default_factory=list)
+
+    def label_image(
+        self, objects: list[ObjectCloud], width: int, height: int
+    ) -> np.ndarray:
+        """(height, width) int64 image: index into `hulls` per pixel, -1 elsewhere."""
+        img = -np.ones(width * height, dtype=np.int64)
+        where = {h.id: i for i, h in enumerate(self.hulls)}
+        for obj in objects:
+            lab = self.labels.get(obj.object)
+            if lab is None:
+                continue
+            ids = np.array(
+                [where.get(f"obj{obj.object}-p{k}", -1) for k in range(lab.max() + 2)]
+            )
+            ok = (obj.pixel_index >= 0) & (obj.pixel_index < width * height) & (lab >= 0)
+            img[obj.pixel_index[ok]] = ids[lab[ok]]
+        return img.reshape(height, width)
+
+
+def denoise(points: np.ndarray, k: int) -> np.ndarray:
+    """(n, 3) positions averaged over each point's k nearest neighbours (k <= 1: copy).
+
+    Hulls of raw points reach out to the largest noise excursion on every face (about
+    3 sigma, 7 mm at 1.2 m), which inflates volume for nothing; averaging over k
+    neighbours divides the noise by about sqrt(k). Corners round off by less than the
+    neighbourhood radius (a few millimetres), which `silhouette_px` growth covers.
+    """
+    if k <= 1 or len(points) <= k:
+        return points
+    from scipy.spatial import cKDTree
+
+    _, nb = cKDTree(points).query(points, k=k, workers=1)
+    return points[nb].mean(axis=1)
+
+
+def order_parts(
+    points: np.ndarray, labels: np.ndarray, support_plane: np.ndarray | None
+) -> np.ndarray:
+    """Map (n,) raw part labels to ordered part indices (centroid height, then size)."""
+    raw = np.unique(labels[labels >= 0])
+    up = (
+        np.asarray(support_plane[:3])
+        if support_plane is not None
+        else np.array([0, 0, 1.0])
+    )
+    keys = []
+    for r in raw:
+        sel = labels == r
+        keys.append(
+            (round(float(points[sel].mean(axis=0) @ up), 6), -int(sel.sum()), int(r))
+        )
+    order = [k[2] for k in sorted(keys)]
+    remap = -np.ones(int(labels.max()) + 1 if len(labels) else 0, dtype=np.int64)
+    remap[np.array(order, dtype=np.int64)] = np.arange(len(order))
+    out = -np.ones(len(labels), dtype=np.int64)
+    out[labels >= 0] = remap[labels[labels >= 0]]
+    return out
+
+
+def part_hull(
+    obj: ObjectCloud,
+    sel: np.ndarray,
+    k: int,
+    camera: Camera,
+    support_plane: np.ndarray | None,
+    config: SegmentConfig,
+    extra_meta: dict,
+    completed: np.ndarray | None = None,
+    points: np.ndarray | None = None,
+) -> Hull:
+    """Hull of part k of `obj` (points `sel`): completion, margin, vertex cap, meta.
+
+    `points` replaces `obj.points_world` for the hull (e.g. denoised positions).
+    """
+    pts = (obj.points_world if points is None else points)[sel]
+    pix = obj.pixel_index[sel]
+    if completed is None:
+        z = (pts - camera.center_world) @ camera.camera2world[:3, 2]  # depth along axis
+        pixel_m = float(np.median(z)) / camera.fx if len(z) else 0.0
+        base = None
+        if support_plane is not None:
+            base = float((obj.points_world @ support_plane[:3]).min() + support_plane[3])
+        completed, info = complete_points(
+            pts,
+            camera.center_world,
+            support_plane,
+            config.completion_params(),
+            pixel_m,
+            base_height_m=base,
+        )
+    else:
+        info = {}
+    meta = {
+        "method": config.method,
+        "margin_m": float(config.margin_m),
+        "max_vertices": int(config.max_vertices),
+        "part": int(k),
+        "n_pixels": int(np.count_nonzero(pix >= 0)),
+        "organised": bool(np.any(pix >= 0)),
+        "labels": "per-point labels: Decomposition.labels[object] == part",
+    }
+    meta.update(info)
+    meta.update(extra_meta)
+    return bounded_hull(
+        completed,
+        f"obj{obj.object}-p{k}",
+        obj.object,
+        margin_m=config.margin_m,
+        max_vertices=config.max_vertices,
+        n_points=int(len(pts)),
+        meta=meta,
+    )
+
+
+def _check_plane(support_plane: np.ndarray | None) -> np.ndarray | None:
+    if support_plane is None:
+        return None
+    p = np.asarray(support_plane, dtype=np.float64).reshape(-1)
+    if p.shape != (4,) or not np.all(np.isfinite(p)):
+        raise DataError(f"support plane: expected 4 finite numbers, got {p.tolist()}")
+    nrm = np.linalg.norm(p[:3])
+    if nrm < 1e-9:
+        raise DataError("support plane: normal is zero")
+    return p / nrm
+
+
+def decompose_objects_labeled(
+    objects: list[ObjectCloud],
+    camera: Camera,
+    depth_m: np.ndarray | None,
+    support_plane: np.ndarray | None,
+    config: SegmentConfig,
+    rng: np.random.Generator,
+) -> Decomposition:
+    """Convex pieces of every object plus per-point part labels.
+
+    objects : the frame's object clouds (world frame, metres).
+    camera : intrinsics and camera2world of the frame.
+    depth_m : (height, width) float depth image in metres (0 or NaN = no return), the
+        one the clouds were back-projected from; None for unorganised clouds (then the
+        free-space test is off and only the normal test decides lines of sight).
+    support_plane : [a, b, c, d] of the table top, normal up, or None.
+    config : `SegmentConfig`. rng : the only source of randomness.
+    """
+    plane = _check_plane(support_plane)
+    if depth_m is not None:
+        depth_m = np.asarray(depth_m, dtype=np.float64)
+        if depth_m.shape != (camera.height, camera.width):
+            raise DataError(
+                f"depth image: shape {depth_m.shape} does not match the camera "
+                f"({camera.height}, {camera.width})"
+            )
+    if config.method == "coacd":
+        from .decompose import coacd_objects
+
+        return coacd_objects(objects, camera, plane, config, rng)
+    free = (
+        free_space_image(depth_m, int(config.free_space_erode_px))
+        if depth_m is not None
+        else None
+    )
+    los = config.los_params()
+    hulls: list[Hull] = []
+    labels: dict[int, np.ndarray] = {}
+    skipped: list[str] = []
+    for obj in sorted(objects, key=lambda o: o.object):
+        n = len(obj.points_world)
+        if n < config.min_object_points:
+            labels[obj.object] = -np.ones(n, dtype=np.int64)
+            skipped.append(f"object {obj.object}: {n} points < min_object_points")
+            continue
+        res = wcseg(obj.points_world, camera, free, los, rng)
+        raw = res.labels
+        if config.max_parts > 0 and res.n_parts > config.max_parts:
+            from .wcseg import cap_parts
+
+            raw = cap_parts(res, config.max_parts)
+        lab = order_parts(obj.points_world, raw, plane)
+        hull_pts = denoise(obj.points_world, config.denoise_k)
+        for k in range(int(lab.max()) + 1):
+            sel = lab == k
+            r = int(raw[np.argmax(sel)])  # the raw label of part k
+            rank = float(res.part_rank[r]) if r < len(res.part_rank) else 1.0
+            try:
+                h = part_hull(
+                    obj,
+                    sel,
+                    k,
+                    camera,
+                    plane,
+                    config,
+                    {"convexity_rank": round(rank, 4)},
+                    points=hull_pts,
+                )
+            except DataError as exc:
+                lab[sel] = -1
+                skipped.append(f"object {obj.object} part {k}: {exc}")
+                continue
+            hulls.append(h)
+        labels[obj.object] = lab
+    return Decomposition(hulls, labels, skipped)
+
+
+def decompose_objects(
+    objects: list[ObjectCloud],
+    camera: Camera,
+    depth_m: np.ndarray | None,
+    support_plane: np.ndarray | None,
+    config: SegmentConfig,
+    rng: np.random.Generator,
+) -> list[Hull]:
+    """Convex pieces (hulls) of every object; see `decompose_objects_labeled`."""
+    return decompose_objects_labeled(
+        objects, camera, depth_m, support_plane, config, rng
+    ).hulls

@@ -1,0 +1,463 @@
+"""WCSeg-like weak-convex segmentation of one object cloud by lines of sight.
+
+After Asafi, Goren, Cohen-Or (SGP 2013, "Weak convex decomposition by lines-of-sight")
+and van Kaick et al. (ACM TOG 2014, "Shape segmentation by approximate convexity
+analysis"), REFERENCE §3. The convexity rank of a set of points is the fraction of its
+point pairs whose connecting segment stays inside the shape; a part is weakly convex
+when its rank is at least tau.
+
+Steps (one object, all vectorised):
+1. Smoothed positions and normals by local PCA over k neighbours, oriented toward the
+   camera: "outside" is the side the
+   camera looked from.
+2. `n_samples` points by farthest-point sampling (uniform over the surface).
+3. Line-of-sight test for every sample pair, `n_segment_samples` interior points per
+   segment. A segment point x is *outside* when
+   (a) the camera saw through it: x projects to a pixel whose measured depth exceeds
+       x's depth by more than a tolerance (so that ray hit nothing at x: free space), or
+   (b) it lies beyond its nearest surface point p along p's outward normal,
+       (x - p) . n_p > normal_tol_m.
+   The nearest surface point comes from a voxel lookup table filled once per object by
+   a KD-tree query at voxel centres (approximate nearest neighbour within half a voxel
+   diagonal), which is what keeps ~10^5 tests per object in a few milliseconds.
+   A pair is visible when no segment point is outside.
+4. Spectral clustering (Ng, Jordan, Weiss 2002) of the visibility matrix into
+   `n_clusters_max` candidate parts: an over-segmentation, so the count need not be
+   known.
+5. Greedy merging of candidate parts while the merged part stays weakly convex: merge
+   the pair with the highest cross-visibility as long as both the union's convexity
+   rank and the cross rank (fraction of visible pairs between the two parts) are
+   >= tau. The cross rank makes the test independent of part size: a small neck must
+   see a large body, not just be outnumbered by it. The number of parts is what is
+   left when no merge passes.
+6. Tiny parts (< `min_part_fraction` of the samples) join the part they see best.
+7. Labels go to every input point from its nearest sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.linalg import eigh
+from scipy.ndimage import distance_transform_edt
+from scipy.spatial import cKDTree
+
+from .camera import Camera
+from .transforms import transform_points
+
+
+@dataclass(frozen=True)
+class LosParams:
+    """Line-of-sight parameters (a view of `SegmentConfig`; metres)."""
+
+    n_samples: int
+    min_samples: int
+    points_per_sample: int
+    n_segment_samples: int
+    normal_k: int
+    normal_tol_m: float
+    normal_tol_sigma: float
+    free_space_tol_m: float
+    free_space_tol_sigma: float
+    free_space_erode_px: int
+    lookup_voxel_m: float
+    lookup_max_cells: int
+    tau: float
+    n_clusters_max: int
+    min_part_fraction: float
+    max_surface_points: int
+
+
+@dataclass(frozen=True)
+class WcsegResult:
+    """Segmentation of one object cloud.
+
+    labels : (n,) int64, part of each input point, 0..n_parts-1 (unordered).
+    n_parts : int.
+    sample_index : (m,) int64, indices of the sampled points into the input.
+    sample_labels : (m,) int64, part of each sample.
+    visibility : (m, m) bool, line-of-sight matrix between samples.
+    part_rank : (n_parts,) float64, convexity rank of each part (fraction of its sample
+        pairs that see each other).
+    """
+
+    labels: np.ndarray
+    n_parts: int
+    sample_index: np.ndarray
+    sample_labels: np.ndarray
+    visibility: np.ndarray
+    part_rank: np.ndarray
+
+
+def kinect_sigma_z_m(z_m: np.ndarray) -> np.ndarray:
+    """Kinect v1 axial noise at normal incidence (Nguyen, Izadi, Lovell 2012), metres."""
+    return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2
+
+
+def smooth_and_normals(
+    surface: np.ndarray, eye: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, cKDTree]:
+    """Local-plane fit of (n, 3) points: smoothed positions and normals toward `eye`.
+
+    Each point's k nearest neighbours give a centroid (the smoothed position) and a
+    covariance whose smallest eigenvector is the normal (PCA, as Open3D's
+    estimate_normals), flipped to face the camera. Smoothing divides the sensor noise
+    by about sqrt(k), which lets the line-of-sight test use millimetre tolerances.
+    """
+    tree = cKDTree(surface)
+    k = int(min(k, len(surface)))
+    _, nb = tree.query(surface, k=k, workers=1)
+    nb = nb.reshape(len(surface), k)
+    q = surface[nb]  # (n, k, 3)
+    c = q.mean(axis=1)
+    d = q - c[:, None, :]
+    cov = np.einsum("nki,nkj->nij", d, d)
+    _, vecs = np.linalg.eigh(cov)
+    n = vecs[:, :, 0]
+    flip = np.einsum("ij,ij->i", n, eye - c) < 0
+    n[flip] *= -1.0
+    return c, n, tree
+
+
+def farthest_point_sample(
+    points: np.ndarray, m: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Indices (m,) of `m` points spread by farthest-point sampling, random start."""
+    n = len(points)
+    if m >= n:
+        return np.arange(n, dtype=np.int64)
+    idx = np.zeros(m, dtype=np.int64)
+    idx[0] = int(rng.integers(n))
+    d2 = np.sum((points - points[idx[0]]) ** 2, axis=1)
+    for i in range(1, m):
+        idx[i] = int(np.argmax(d2))
+        d2 = np.minimum(d2, np.sum((points - points[idx[i]]) ** 2, axis=1))
+    return idx
+
+
+class _NearestLookup:
+    """Approximate nearest surface point by a voxel table.
+
+    Each surface point marks its voxel; a Euclidean distance transform with indices
+    (scipy.ndimage) gives every voxel its nearest marked voxel, hence a surface point
+    within about one voxel of the true nearest one. O(cells), a few milliseconds.
+    """
+
+    def __init__(self, surface: np.ndarray, voxel_m: float, max_cells: int, pad_m: float):
+        lo = surface.min(axis=0) - pad_m
+        hi = surface.max(axis=0) + pad_m
+        ext = hi - lo
+        vox = max(voxel_m, float(np.cbrt(np.prod(ext) / max_cells)))
+        shape = np.maximum(np.ceil(ext / vox).astype(np.int64), 1)
+        while np.prod(shape) > max_cells:  # rounding up can overshoot the cap
+            vox *= 1.05
+            shape = np.maximum(np.ceil(ext / vox).astype(np.int64), 1)
+        self.lo, self.vox, self.shape = lo, vox, shape
+        ijk = self._ijk(surface)
+        owner = -np.ones(tuple(shape), dtype=np.int64)
+        owner[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = np.arange(len(surface))
+        _, ind = distance_transform_edt(
+            owner < 0, return_distances=True, return_indices=True
+        )
+        self.table = owner[ind[0], ind[1], ind[2]]
+
+    def _ijk(self, x: np.ndarray) -> np.ndarray:
+        ijk = np.floor((x - self.lo) / self.vox).astype(np.int64)
+        return np.clip(ijk, 0, self.shape - 1)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        ijk = self._ijk(x)
+        return self.table[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+
+
+def free_space_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
+    """(h, w) float32 depth after a min filter over (2r+1)^2 pixels; 0 = unknown.
+
+    A segment point is free only if every pixel around its projection saw beyond it,
+    so silhouette rounding and single missing pixels never open a false line of sight.
+    """
+    d = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0, posinf=0.0)
+    d[d < 0] = 0.0
+    if erode_px <= 0:
+        return d
+    k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
+    return cv2.erode(d, k, borderType=cv2.BORDER_CONSTANT, borderValue=0.0)
+
+
+def visibility_matrix(
+    samples: np.ndarray,
+    lookup: _NearestLookup,
+    surface: np.ndarray,
+    surface_normals: np.ndarray,
+    camera: Camera,
+    free_depth: np.ndarray | None,
+    p: LosParams,
+) -> np.ndarray:
+    """(m, m) bool: which sample pairs see each other (module docstring, step 3).
+
+    Everything is in the camera (optical) frame: samples, surface, normals.
+    """
+    m = len(samples)
+    iu, ju = np.triu_indices(m, k=1)
+    t = np.arange(1, p.n_segment_samples + 1, dtype=np.float64) / (
+        p.n_segment_samples + 1
+    )
+    a, b = samples[iu], samples[ju]
+    x = (a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]).reshape(-1, 3)
+    z = x[:, 2]
+    sig = kinect_sigma_z_m(z)
+    outside = np.zeros(len(x), dtype=bool)
+    if free_depth is not None:
+        h, w = free_depth.shape
+        zs = np.where(z > 1e-6, z, 1e-6)
+        ui = np.rint(camera.fx * x[:, 0] / zs + camera.cx).astype(np.int64)
+        vi = np.rint(camera.fy * x[:, 1] / zs + camera.cy).astype(np.int64)
+        ok = (z > 1e-6) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
+        dm = np.zeros(len(x), dtype=np.float64)
+        dm[ok] = free_depth[vi[ok], ui[ok]]
+        outside = dm > z + (p.free_space_tol_m + p.free_space_tol_sigma * sig)
+        outside &= ok
+    rest = np.flatnonzero(~outside)
+    xr = x[rest]
+    nn = lookup(xr)
+    s = np.einsum("ij,ij->i", xr - surface[nn], surface_normals[nn])
+    outside[rest] = s > p.normal_tol_m + p.normal_tol_sigma * sig[rest]
+    vis_pair = ~outside.reshape(len(iu), -1).any(axis=1)
+    vis = np.eye(m, dtype=bool)
+    vis[iu, ju] = vis_pair
+    vis[ju, iu] = vis_pair
+    return vis
+
+
+def _fiedler_split(w: np.ndarray) -> np.ndarray:
+    """(m,) bool: the normalised-cut side of each node of affinity `w` (Shi-Malik).
+
+    Second eigenvector of D^-1/2 W D^-1/2, scaled back by D^-1/2, then the threshold
+    along it with the smallest normalised cut (a vectorised sweep).
+    """
+    m = len(w)
+    d = w.sum(axis=1)
+    dinv = 1.0 / np.sqrt(np.maximum(d, 1e-12))
+    a = dinv[:, None] * w * dinv[None, :]
+    _, vecs = eigh(a, subset_by_index=[m - 2, m - 1])
+    f = vecs[:, 0] * dinv
+    order = np.argsort(f, kind="stable")
+    ws = w[np.ix_(order, order)]
+    vol = np.cumsum(d[order])
+    total = vol[-1]
+    # cut(S_k) for S_k = first k nodes: inner sums by 2-D cumulative sums
+    inner = np.cumsum(np.cumsum(ws, axis=0), axis=1).diagonal()
+    cut = vol - inner
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ncut = cut / vol + cut / (total - vol)
+    ncut[-1] = np.inf
+    k = int(np.nanargmin(ncut[:-1])) + 1
+    side = np.zeros(m, dtype=bool)
+    side[order[:k]] = True
+    return side
+
+
+def spectral_clusters(
+    vis: np.ndarray, tau: float, min_size: int, max_parts: int
+) -> np.ndarray:
+    """(m,) labels by recursive normalised-cut bisection of the visibility graph.
+
+    A part is split while its convexity rank is below tau (it is not weakly convex),
+    it is big enough to give two parts of `min_size`, and fewer than `max_parts` parts
+    exist; the least convex part is split first. The number of parts is thus found by
+    the convexity criterion, not given.
+    """
+    m = len(vis)
+    lab = np.zeros(m, dtype=np.int64)
+    w_all = vis.astype(np.float64)
+    done: set[int] = set()
+    while int(lab.max()) + 1 < max_parts:
+        ranks = part_ranks(vis, lab)
+        cand = [
+            k
+            for k in range(len(ranks))
+            if k not in done
+            and ranks[k] < tau
+            and np.count_nonzero(lab == k) >= 2 * min_size
+        ]
+        if not cand:
+            break
+        k = min(cand, key=lambda c: ranks[c])
+        idx = np.flatnonzero(lab == k)
+        side = _fiedler_split(w_all[np.ix_(idx, idx)])
+        if side.sum() < min_size or (~side).sum() < min_size:
+            done.add(k)
+            continue
+        lab[idx[side]] = int(lab.max()) + 1
+    return lab
+
+
+def _block_counts(
+    vis: np.ndarray, lab: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    z = np.zeros((len(lab), k))
+    z[np.arange(len(lab)), lab] = 1.0
+    v = vis.astype(np.float64)
+    np.fill_diagonal(v, 0.0)
+    return z.T @ v @ z, z.sum(axis=0)
+
+
+def _absorb_tiny(
+    vis: np.ndarray, lab: np.ndarray, min_part_fraction: float
+) -> np.ndarray:
+    """Parts with < min_part_fraction of the samples join the part they see best.
+
+    Conservative (their points stay covered by a bigger hull) and it keeps the
+    cross-rank estimates of the merge step from resting on a handful of pairs.
+    """
+    lab = lab.copy()
+    min_size = max(int(np.ceil(min_part_fraction * len(lab))), 1)
+    while True:
+        k = int(lab.max()) + 1
+        if k <= 1:
+            break
+        blk, size = _block_counts(vis, lab, k)
+        small = np.flatnonzero(size < min_size)
+        if len(small) == 0:
+            break
+        s = int(small[np.argmin(size[small])])
+        cross = blk[s] / np.maximum(size[s] * size, 1.0)
+        cross[s] = -1.0
+        tgt = int(np.argmax(cross))
+        lab[lab == s] = tgt
+        _, lab = np.unique(lab, return_inverse=True)
+    return lab.reshape(-1).astype(np.int64)
+
+
+def merge_weakly_convex(
+    vis: np.ndarray, lab: np.ndarray, tau: float, min_part_fraction: float
+) -> np.ndarray:
+    """Merge candidate parts greedily while the union stays weakly convex (steps 5-6).
+
+    Complete linkage on cross-visibility: two groups of candidate parts merge only if
+    *every* pair of their candidate parts sees each other with cross rank >= tau and
+    the union's convexity rank is >= tau; the pair with the highest such linkage merges
+    first. Averaging instead (rank of the union alone) lets a small part hide among the
+    pairs of a large one: a bottle neck would vanish into the body.
+    """
+    lab = _absorb_tiny(vis, lab, min_part_fraction)
+    k0 = int(lab.max()) + 1
+    blk0, size0 = _block_counts(vis, lab, k0)
+    cross0 = blk0 / np.maximum(np.outer(size0, size0), 1.0)
+    group = np.arange(k0)
+    while True:
+        g = np.unique(group)
+        if len(g) <= 1:
+            break
+        best, pair = -1.0, None
+        for i, a in enumerate(g):
+            ma = group == a
+            for b in g[i + 1 :]:
+                mb = group == b
+                link = float(cross0[np.ix_(ma, mb)].min())
+                if link < tau or link <= best:
+                    continue
+                sel = ma | mb
+                s = size0[sel]
+                tot = s.sum()
+                within = blk0[np.ix_(sel, sel)].sum()
+                if within / max(tot * (tot - 1), 1.0) < tau:
+                    continue
+                best, pair = link, (a, b)
+        if pair is None:
+            break
+        group[group == pair[1]] = pair[0]
+    _, lab = np.unique(group[lab], return_inverse=True)
+    lab = lab.reshape(-1)
+    return _absorb_tiny(vis, lab, min_part_fraction)
+
+
+def part_ranks(vis: np.ndarray, lab: np.ndarray) -> np.ndarray:
+    """(k,) convexity rank of each part: fraction of its distinct sample pairs visible."""
+    k = int(lab.max()) + 1
+    blk, size = _block_counts(vis, lab, k)
+    pairs = size * (size - 1)
+    return np.where(pairs > 0, np.diag(blk) / np.maximum(pairs, 1.0), 1.0)
+
+
+def n_samples_for(n_points: int, p: LosParams) -> int:
+    """Samples for an object of `n_points`: one per `points_per_sample`, clipped to
+    [min_samples, n_samples]; pair tests grow with its square, so small clutter stays
+    cheap while the objects that matter get the full count."""
+    return int(
+        min(
+            n_points, np.clip(n_points // p.points_per_sample, p.min_samples, p.n_samples)
+        )
+    )
+
+
+def wcseg(
+    points: np.ndarray,
+    camera: Camera,
+    free_depth: np.ndarray | None,
+    p: LosParams,
+    rng: np.random.Generator,
+) -> WcsegResult:
+    """Segment one object's (n, 3) world-frame points into weakly convex parts.
+
+    `free_depth` is the output of `free_space_image` for the frame (None when the cloud
+    has no depth image; then only the normal test (b) is used).
+    """
+    pts = transform_points(camera.world2camera, np.asarray(points, dtype=np.float64))
+    n = len(pts)
+    eye = np.zeros(3)
+    if n > p.max_surface_points:
+        surf_idx = np.sort(rng.choice(n, p.max_surface_points, replace=False))
+    else:
+        surf_idx = np.arange(n)
+    surface, normals, tree = smooth_and_normals(pts[surf_idx], eye, p.normal_k)
+    m_target = n_samples_for(n, p)
+    # farthest-point sampling over a random candidate subset: same spread, much faster
+    cand = np.arange(n)
+    if n > 4 * m_target:
+        cand = np.sort(rng.choice(n, 4 * m_target, replace=False))
+    sidx = cand[farthest_point_sample(pts[cand], m_target, rng)]
+    # samples sit on the smoothed surface too: the mean of their surface neighbours
+    _, nb = tree.query(pts[sidx], k=int(min(p.normal_k, len(surface))), workers=1)
+    samples = surface[nb.reshape(len(sidx), -1)].mean(axis=1)
+    m = len(samples)
+    if m < p.min_samples:
+        lab_s = np.zeros(m, dtype=np.int64)
+        vis = np.ones((m, m), dtype=bool)
+    else:
+        lookup = _NearestLookup(
+            surface, p.lookup_voxel_m, p.lookup_max_cells, pad_m=2 * p.normal_tol_m
+        )
+        vis = visibility_matrix(samples, lookup, surface, normals, camera, free_depth, p)
+        min_size = max(int(np.ceil(p.min_part_fraction * m)), 2)
+        lab_s = spectral_clusters(vis, p.tau, min_size, p.n_clusters_max)
+        lab_s = merge_weakly_convex(vis, lab_s, p.tau, p.min_part_fraction)
+    _, nearest = cKDTree(samples).query(pts, workers=1)
+    labels = lab_s[nearest]
+    return WcsegResult(
+        labels=labels.astype(np.int64),
+        n_parts=int(lab_s.max()) + 1 if m else 0,
+        sample_index=sidx,
+        sample_labels=lab_s,
+        visibility=vis,
+        part_rank=part_ranks(vis, lab_s) if m else np.zeros(0),
+    )
+
+
+def cap_parts(res: WcsegResult, max_parts: int) -> np.ndarray:
+    """Point labels of `res` after merging best-seeing part pairs down to `max_parts`."""
+    lab = res.sample_labels.copy()
+    mapping = np.arange(int(lab.max()) + 1)
+    while int(lab.max()) + 1 > max_parts:
+        k = int(lab.max()) + 1
+        blk, size = _block_counts(res.visibility, lab, k)
+        cross = blk / np.maximum(np.outer(size, size), 1.0)
+        np.fill_diagonal(cross, -1.0)
+        a, b = sorted(np.unravel_index(int(np.argmax(cross)), cross.shape))
+        lab[lab == b] = a
+        mapping[mapping == b] = a
+        _, lab = np.unique(lab, return_inverse=True)
+        _, mapping = np.unique(mapping, return_inverse=True)
+    return mapping[res.labels].astype(np.int64)
