@@ -634,10 +634,27 @@ def _epa(A, B, W, SA, SB, IA, IB, n, max_iter, out, scr):
     f = best_f
     d = max(D[f], 0.0) if np.isfinite(D[f]) else 0.0
     nx, ny, nz = N[f, 0], N[f, 1], N[f, 2]
-    # barycentric coordinates of the origin's projection d*n on the face
-    a, b, c = F[f, 0], F[f, 1], F[f, 2]
+    # barycentric coordinates of the origin's projection d*n on the face; a facet of
+    # the difference may be split into coplanar triangles, and the projection lies in
+    # only one of them: search the (near-)ties for it
     px, py, pz = d * nx, d * ny, d * nz
+    a, b, c = F[f, 0], F[f, 1], F[f, 2]
     l = _barycentric(V, a, b, c, px, py, pz, scr)
+    miss = _miss(V, a, b, c, l, px, py, pz)
+    if miss > tol:
+        for g in range(nf):
+            if not alive[g] or g == f or abs(D[g] - D[f]) > 8.0 * tol:
+                continue
+            if N[g, 0] * nx + N[g, 1] * ny + N[g, 2] * nz < 1.0 - 1e-9:
+                continue
+            ga, gb, gc = F[g, 0], F[g, 1], F[g, 2]
+            lg = _barycentric(V, ga, gb, gc, px, py, pz, scr)
+            mg = _miss(V, ga, gb, gc, lg, px, py, pz)
+            if mg < miss:
+                miss = mg
+                a, b, c, l = ga, gb, gc, lg
+                if mg <= tol:
+                    break
     for k in range(3):
         out[1 + k] = l[0] * VA[a, k] + l[1] * VA[b, k] + l[2] * VA[c, k]
         out[4 + k] = l[0] * VB[a, k] + l[1] * VB[b, k] + l[2] * VB[c, k]
@@ -645,6 +662,15 @@ def _epa(A, B, W, SA, SB, IA, IB, n, max_iter, out, scr):
     # A - B crosses the face with outward normal n: A must move along -n to separate
     out[7], out[8], out[9] = -nx, -ny, -nz
     return status
+
+
+@njit(cache=True)
+def _miss(V, a, b, c, l, px, py, pz):
+    """Distance between sum(l * V[abc]) and p."""
+    qx = l[0] * V[a, 0] + l[1] * V[b, 0] + l[2] * V[c, 0] - px
+    qy = l[0] * V[a, 1] + l[1] * V[b, 1] + l[2] * V[c, 1] - py
+    qz = l[0] * V[a, 2] + l[1] * V[b, 2] + l[2] * V[c, 2] - pz
+    return np.sqrt(qx * qx + qy * qy + qz * qz)
 
 
 @njit(cache=True)
@@ -705,6 +731,24 @@ def core_distance(
     out[0] = d
     if d > 0.0:
         out[7], out[8], out[9] = dx / d, dy / d, dz / d
+        if n == 3:
+            # face contact: the simplex plane's normal is exact to rounding whatever
+            # the distance, whereas (pa - pb) / d loses eps |W| / d
+            e1x = ws_w[1, 0] - ws_w[0, 0]
+            e1y = ws_w[1, 1] - ws_w[0, 1]
+            e1z = ws_w[1, 2] - ws_w[0, 2]
+            e2x = ws_w[2, 0] - ws_w[0, 0]
+            e2y = ws_w[2, 1] - ws_w[0, 1]
+            e2z = ws_w[2, 2] - ws_w[0, 2]
+            qx = e1y * e2z - e1z * e2y
+            qy = e1z * e2x - e1x * e2z
+            qz = e1x * e2y - e1y * e2x
+            lq = np.sqrt(qx * qx + qy * qy + qz * qz)
+            if lq > 0.0:
+                c = (qx * out[7] + qy * out[8] + qz * out[9]) / lq
+                if abs(c) > 1.0 - 1e-6:
+                    sg = 1.0 if c > 0.0 else -1.0
+                    out[7], out[8], out[9] = sg * qx / lq, sg * qy / lq, sg * qz / lq
     else:
         out[7], out[8], out[9] = 0.0, 0.0, 1.0
     return status, it
