@@ -1,0 +1,1 @@
+"""Simulation loops: replay controllers on modelled robots and record what happens."""
