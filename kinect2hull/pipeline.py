@@ -42,6 +42,7 @@ class FrameInput:
     color: Path | None = None
     camera: Path | None = None
     cloud: Path | None = None
+    camera_doc: dict | None = None  # used when `camera` is None (e.g. TUM defaults)
 
     def files(self) -> list[tuple[str, Path]]:
         return [(r, p) for r, p in (("depth", self.depth), ("color", self.color),
@@ -82,6 +83,16 @@ def resolve_frame(
     return FrameInput(depth=d, color=c, camera=k, cloud=cl)
 
 
+def _camera_of(inp: FrameInput, icfg: IngestConfig) -> Camera:
+    if inp.camera is not None:
+        return _apply_overrides(read_camera(inp.camera), icfg)
+    if inp.camera_doc is not None:
+        from .exchange.camera_json import camera_from_dict
+
+        return _apply_overrides(camera_from_dict(inp.camera_doc, "default camera"), icfg)
+    raise ConfigError(f"{inp.depth}: no camera file; give --camera camera.json")
+
+
 def _apply_overrides(cam: Camera, icfg: IngestConfig) -> Camera:
     kw: dict[str, Any] = {}
     if icfg.depth_scale is not None:
@@ -111,7 +122,7 @@ def load_frame(inp: FrameInput, icfg: IngestConfig) -> Cloud:
             return cloud_from_points(raw.points, raw.grid, cam, raw.colors)
         except DataError as exc:
             raise DataError(f"{inp.cloud}: {exc}") from None
-    cam = _apply_overrides(read_camera(inp.camera), icfg)
+    cam = _camera_of(inp, icfg)
     depth_raw = read_depth_raw(inp.depth)
     color = read_color(inp.color) if inp.color is not None else None
     try:
@@ -197,8 +208,9 @@ def _segment(cloud: Cloud, objects: list[np.ndarray], plane: np.ndarray | None, 
     return objs, dec
 
 
-def _write_hull_outputs(out_dir: Path, cloud: Cloud, objs, dec, scfg, preview: bool) -> list[Path]:
-    written = [write_hulls(out_dir / "hulls.json", dec.hulls, method=scfg.method,
+def _write_hull_outputs(out_dir: Path, cloud: Cloud, objs, dec, scfg, preview: bool,
+                        hulls_name: str = "hulls.json") -> list[Path]:
+    written = [write_hulls(out_dir / hulls_name, dec.hulls, method=scfg.method,
                            skipped=dec.skipped)]
     if preview:
         from .exchange.preview import write_preview
@@ -244,8 +256,14 @@ def scan_to_hulls(
     seed: int,
     preview: bool = True,
     command: str = "scan-to-hulls",
+    objects_ply: bool = True,
+    hulls_name: str = "hulls.json",
+    extra_manifest: dict | None = None,
 ) -> dict:
-    """All stages in memory: frame -> objects.ply, hulls.json, preview.png, manifest."""
+    """All stages in memory: frame -> objects.ply, hulls.json, preview.png, manifest.
+
+    The manifest is written last, so its presence marks a finished result.
+    """
     m = _manifest(command, seed, inp)
     m.config = {"ingest": config_to_dict(icfg), "filter": config_to_dict(fcfg),
                 "segment": config_to_dict(scfg)}
@@ -261,8 +279,10 @@ def scan_to_hulls(
         objs, dec = _segment(cloud, res.objects, res.support_plane, scfg, seed)
         rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
     log.info("segment: %d hull(s)", len(dec.hulls))
-    written = [_objects_ply(out_dir, cloud, res.objects)]
-    written += _write_hull_outputs(out_dir, cloud, objs, dec, scfg, preview)
+    written = [_objects_ply(out_dir, cloud, res.objects)] if objects_ply else []
+    written += _write_hull_outputs(out_dir, cloud, objs, dec, scfg, preview, hulls_name)
+    if extra_manifest:
+        m.config.update(extra_manifest)
     _finish_manifest(m, out_dir, written)
     return {"points": len(cloud.points_world), **_filter_counts(res),
             "hulls": _hull_summary(dec.hulls), "skipped": dec.skipped,

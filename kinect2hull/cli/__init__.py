@@ -124,3 +124,4 @@ def main(ctx: click.Context, as_json: bool, verbose: int, seed: int, debug: bool
 
 # Command modules register themselves on `main` when imported. One line per family.
 from . import scan  # noqa: E402,F401
+from . import batch  # noqa: E402,F401

@@ -47,7 +47,7 @@ def camera_from_dict(d: Any, where: str = "camera.json") -> Camera:
         fx, fy, cx, cy = num("fx"), num("fy"), num("cx"), num("cy")
     width, height = num("width"), num("height")
     for key, v in (("width", width), ("height", height)):
-        if int(v) != v or v <= 0:
+        if not np.isfinite(v) or int(v) != v or v <= 0:
             raise ConfigError(f"{where}: field {key!r} must be a positive integer, got {v!r}")
     c2w = d.get("camera_to_world", np.eye(4).tolist())
     try:

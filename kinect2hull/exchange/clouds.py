@@ -87,9 +87,12 @@ def read_cloud(path: str | Path) -> RawCloud:
     elif suffix != ".ply":
         raise DataError(f"{path}: unsupported point cloud format {suffix!r} (use .ply or .pcd)")
     o3d = _o3d()
-    pc = o3d.io.read_point_cloud(
-        str(path), remove_nan_points=False, remove_infinite_points=False
-    )
+    from .images import _quiet_native_stderr
+
+    with _quiet_native_stderr():  # RPly prints its own parse errors to fd 2
+        pc = o3d.io.read_point_cloud(
+            str(path), remove_nan_points=False, remove_infinite_points=False
+        )
     pts = np.asarray(pc.points, dtype=np.float64)
     if len(pts) == 0:
         raise DataError(f"{path}: no points could be read (truncated or malformed file)")

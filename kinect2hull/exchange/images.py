@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 from pathlib import Path
 
 import cv2
@@ -9,6 +11,24 @@ import numpy as np
 
 from ..errors import DataError
 from .atomic import write_atomic
+
+@contextlib.contextmanager
+def _quiet_native_stderr():
+    """Silence libpng/libtiff messages written straight to fd 2 while decoding: the
+    caller turns a failed decode into one clear error line of its own."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no fd 2 (embedded use): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
 
 DEPTH_NAMES = ("depth.png", "depth.tif", "depth.tiff", "depth.pgm")
 COLOR_NAMES = ("color.png", "color.jpg", "color.jpeg", "color.ppm")
@@ -26,7 +46,8 @@ def read_depth_raw(path: str | Path) -> np.ndarray:
     data = np.fromfile(path, dtype=np.uint8)
     if data.size == 0:
         raise DataError(f"{path}: depth image is empty (0 bytes)")
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    with _quiet_native_stderr():
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if img is None:
         raise DataError(f"{path}: cannot decode depth image (truncated or not an image)")
     if img.ndim != 2:
@@ -44,7 +65,8 @@ def read_color(path: str | Path) -> np.ndarray:
     if not path.is_file():
         raise DataError(f"{path}: colour image not found")
     data = np.fromfile(path, dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    with _quiet_native_stderr():
+        img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
     if img is None:
         raise DataError(f"{path}: cannot decode colour image (truncated or not an image)")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)

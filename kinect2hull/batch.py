@@ -1,0 +1,263 @@
+"""Batch processing of recorded depth sequences: one task per frame, on a local process
+pool (spawn, OMP_NUM_THREADS=1 per worker) or on a Dask cluster.
+
+Per frame, `OUT/frames/<id>/` receives `frame_hulls.json` (frame-local ids) and, last,
+`manifest.json` holding the task hash (inputs' sha256 + resolved config + package
+version). A frame whose manifest holds the same hash is finished and skipped; every
+write is atomic, so a run killed at any moment loses no finished frame. After all tasks,
+ids are made stable across frames (`tracking.assign_ids`) and each frame's `hulls.json`
+is written with them; `OUT/summary.json` records every frame's status, counts, timings
+and the one-line error of frames that failed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .config import FilterConfig, IngestConfig, config_from_mapping, config_to_dict
+from .errors import ConfigError, DataError, Kinect2HullError
+from .exchange.atomic import write_json_atomic
+from .exchange.sequence import FrameSpec, discover_frames
+from .manifest import sha256_file
+
+log = logging.getLogger("kinect2hull")
+
+ENGINES = ("local", "dask")
+FRAME_HULLS = "frame_hulls.json"
+
+
+@dataclass(frozen=True)
+class BatchConfig:
+    """How a batch runs."""
+
+    workers: int = 1
+    """Worker processes (local pool) or Dask workers of a started LocalCluster."""
+    engine: str = "local"
+    """"local" process pool or "dask"."""
+    scheduler: str | None = None
+    """Dask scheduler address (tcp://host:port); None starts a LocalCluster."""
+    force: bool = False
+    """Recompute frames even when a finished result with the same hash exists."""
+    fail_fast: bool = False
+    """Stop at the first failed frame."""
+
+
+def _task_hash(spec: FrameSpec, configs: dict[str, Any], seed: int) -> str:
+    h = hashlib.sha256()
+    for p in (spec.depth, spec.color, spec.camera):
+        h.update((sha256_file(p) if p is not None and p.is_file() else "-").encode())
+    h.update(json.dumps({"configs": configs, "camera_doc": spec.camera_doc, "seed": seed,
+                         "version": __version__}, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _is_done(frame_dir: Path, task_hash: str) -> bool:
+    try:
+        man = json.loads((frame_dir / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return man.get("config", {}).get("task_hash") == task_hash and (frame_dir / FRAME_HULLS).is_file()
+
+
+def process_frame(task: dict) -> dict:
+    """Run scan-to-hulls on one frame (in a worker process). Never raises: failures come
+    back as {"status": "failed", "error": one line}."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from .pipeline import FrameInput, scan_to_hulls
+    from .segment import SegmentConfig
+
+    t0 = time.perf_counter()
+    fid = task["frame_id"]
+    try:
+        icfg = config_from_mapping(IngestConfig, task["configs"]["ingest"], "ingest")
+        fcfg = config_from_mapping(FilterConfig, task["configs"]["filter"], "filter")
+        scfg = config_from_mapping(SegmentConfig, task["configs"]["segment"], "segment")
+        inp = FrameInput(
+            depth=Path(task["depth"]), color=Path(task["color"]) if task["color"] else None,
+            camera=Path(task["camera"]) if task["camera"] else None,
+            camera_doc=task["camera_doc"],
+        )
+        s = scan_to_hulls(inp, Path(task["out_dir"]), icfg, fcfg, scfg, task["seed"],
+                          preview=False, command="batch", objects_ply=False,
+                          hulls_name=FRAME_HULLS, extra_manifest={"task_hash": task["hash"]})
+        return {"frame_id": fid, "status": "ok", "objects": s["objects"],
+                "hulls": len(s["hulls"]), "points": s["points"], "timings_s": s["timings_s"],
+                "seconds": round(time.perf_counter() - t0, 4)}
+    except Kinect2HullError as exc:
+        err = str(exc)
+    except Exception as exc:  # isolation: one bad frame must not stop the batch
+        err = f"internal error {type(exc).__name__}: {exc}"
+    return {"frame_id": fid, "status": "failed", "error": err.splitlines()[0] if err else "",
+            "seconds": round(time.perf_counter() - t0, 4)}
+
+
+def _warm(_: int = 0) -> int:
+    """No-op task that imports the heavy modules in a worker."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from . import pipeline, segment  # noqa: F401
+
+    return os.getpid()
+
+
+def _run_local(tasks: list[dict], workers: int, fail_fast: bool, on_result: Callable) -> None:
+    if workers <= 1:
+        for t in tasks:
+            r = process_frame(t)
+            on_result(r)
+            if fail_fast and r["status"] == "failed":
+                return
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    old = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the spawned workers
+    try:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            pending = {pool.submit(process_frame, t) for t in tasks}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in sorted(done, key=lambda f: f.result()["frame_id"]):
+                    r = f.result()
+                    on_result(r)
+                    if fail_fast and r["status"] == "failed":
+                        for p in pending:
+                            p.cancel()
+                        pool.shutdown(wait=True, cancel_futures=True)
+                        return
+    finally:
+        if old is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = old
+
+
+def _run_dask(tasks: list[dict], cfg: BatchConfig, on_result: Callable) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--engine dask needs Dask: pip install 'kinect2hull[dask]'") from None
+    old = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"
+    cluster = None
+    try:
+        if cfg.scheduler:
+            try:
+                client = Client(cfg.scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise DataError(f"cannot reach Dask scheduler {cfg.scheduler}: {exc}") from None
+        else:
+            cluster = LocalCluster(n_workers=max(cfg.workers, 1), threads_per_worker=1,
+                                   processes=True, dashboard_address=None)
+            client = Client(cluster)
+        try:
+            futs = client.map(process_frame, tasks, pure=False)
+            for fut in as_completed(futs):
+                r = fut.result()
+                on_result(r)
+                if cfg.fail_fast and r["status"] == "failed":
+                    client.cancel(futs)
+                    return
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+        if old is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = old
+
+
+def run_batch(
+    input_dir: Path,
+    out_dir: Path,
+    icfg: IngestConfig,
+    fcfg: FilterConfig,
+    scfg: Any,
+    seed: int,
+    cfg: BatchConfig,
+    progress: Callable[[int, int, dict], None] | None = None,
+) -> dict:
+    """Process every frame of a sequence; returns the summary (also OUT/summary.json)."""
+    from .exchange.hulls_json import read_hulls, write_hulls
+    from .tracking import assign_ids
+
+    if cfg.engine not in ENGINES:
+        raise ConfigError(f"--engine: expected one of {', '.join(ENGINES)}, got {cfg.engine!r}")
+    if cfg.workers < 1:
+        raise ConfigError(f"--workers: must be >= 1, got {cfg.workers}")
+    frames = discover_frames(input_dir)
+    configs = {"ingest": config_to_dict(icfg), "filter": config_to_dict(fcfg),
+               "segment": config_to_dict(scfg)}
+    t_start = time.perf_counter()
+    results: dict[str, dict] = {}
+    tasks = []
+    for spec in frames:
+        fdir = out_dir / "frames" / spec.frame_id
+        h = _task_hash(spec, configs, seed)
+        if not cfg.force and _is_done(fdir, h):
+            results[spec.frame_id] = {"frame_id": spec.frame_id, "status": "cached"}
+            continue
+        tasks.append({"frame_id": spec.frame_id, "depth": str(spec.depth),
+                      "color": str(spec.color) if spec.color else None,
+                      "camera": str(spec.camera) if spec.camera else None,
+                      "camera_doc": spec.camera_doc, "out_dir": str(fdir), "configs": configs,
+                      "seed": seed, "hash": h})
+    n_total = len(frames)
+
+    def on_result(r: dict) -> None:
+        results[r["frame_id"]] = r
+        if progress is not None:
+            progress(len(results), n_total, r)
+
+    if progress is not None and results:
+        progress(len(results), n_total, {"status": "cached", "frame_id": f"{len(results)} cached"})
+    if tasks:
+        if cfg.engine == "local":
+            _run_local(tasks, cfg.workers, cfg.fail_fast, on_result)
+        else:
+            _run_dask(tasks, cfg, on_result)
+
+    # stable ids across frames, in frame order, from every finished frame
+    ok_ids = [s.frame_id for s in frames if results.get(s.frame_id, {}).get("status") in ("ok", "cached")]
+    frame_hulls = []
+    for fid in ok_ids:
+        hulls, meta = read_hulls(out_dir / "frames" / fid / FRAME_HULLS)
+        frame_hulls.append((fid, hulls, meta))
+    maps = assign_ids([h for _, h, _ in frame_hulls])
+    from dataclasses import replace as dc_replace
+
+    for (fid, hulls, meta), mp_ in zip(frame_hulls, maps, strict=True):
+        stable = [dc_replace(h, id=mp_[h.id], object=int(mp_[h.id][3:].split("-")[0]),
+                             meta={**h.meta, "frame_id": h.id}) for h in hulls]
+        extra = {k: v for k, v in meta.items() if k not in ("schema", "frame", "units")}
+        write_hulls(out_dir / "frames" / fid / "hulls.json", stable, **extra, frame_id=fid)
+        results[fid]["hull_ids"] = [h.id for h in stable]
+    rows = [results.get(s.frame_id, {"frame_id": s.frame_id, "status": "not run"}) for s in frames]
+    failed = [r for r in rows if r["status"] == "failed"]
+    summary = {
+        "schema": "kinect2hull.batch/1",
+        "input": str(input_dir),
+        "engine": cfg.engine,
+        "workers": cfg.workers,
+        "frames": rows,
+        "n_frames": n_total,
+        "n_ok": sum(r["status"] == "ok" for r in rows),
+        "n_cached": sum(r["status"] == "cached" for r in rows),
+        "n_failed": len(failed),
+        "n_not_run": sum(r["status"] == "not run" for r in rows),
+        "n_tracks": len({i.split("-")[0] for m in maps for i in m.values()}),
+        "wall_s": round(time.perf_counter() - t_start, 3),
+    }
+    write_json_atomic(out_dir / "summary.json", summary)
+    return summary

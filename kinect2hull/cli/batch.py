@@ -1,0 +1,93 @@
+"""`kinect2hull batch`: hulls for every frame of a recorded sequence."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from ..batch import ENGINES, BatchConfig, run_batch
+from ..config import FilterConfig, IngestConfig
+from ..errors import DataError
+from ..segment import SegmentConfig
+from . import emit, main, opts_of, seed_option
+from .options import config_from_options, config_options
+
+
+class _Progress:
+    """A one-line progress bar on stderr (a log line per frame when not a terminal)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.tty = sys.stderr.isatty()
+        self.quiet = quiet
+
+    def __call__(self, done: int, total: int, r: dict) -> None:
+        if self.quiet:
+            return
+        status = r.get("status", "")
+        if self.tty:
+            w = 30
+            fill = int(w * done / max(total, 1))
+            click.echo(f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} frames  "
+                       f"{r.get('frame_id', '')}: {status}\x1b[K", err=True, nl=False)
+            if done == total:
+                click.echo("", err=True)
+        else:
+            extra = f" ({r['error']})" if status == "failed" else ""
+            click.echo(f"{done}/{total} {r.get('frame_id', '')}: {status}{extra}", err=True)
+
+
+def _table(summary: dict) -> str:
+    lines = [f"{'frame':>20}  {'status':>7}  {'objects':>7}  {'hulls':>5}  {'seconds':>7}"]
+    for r in summary["frames"]:
+        lines.append(f"{r['frame_id']:>20}  {r['status']:>7}  {r.get('objects', ''):>7}  "
+                     f"{r.get('hulls', ''):>5}  {r.get('seconds', ''):>7}"
+                     + (f"  {r['error']}" if r.get("error") else ""))
+    lines.append(f"{summary['n_ok']} ok, {summary['n_cached']} cached, {summary['n_failed']} "
+                 f"failed of {summary['n_frames']}; {summary['n_tracks']} object track(s); "
+                 f"{summary['wall_s']:.1f} s")
+    return "\n".join(lines)
+
+
+@main.command("batch")
+@click.argument("input_dir", metavar="INPUT", type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out", type=click.Path(path_type=Path), required=True,
+              help="Output folder: frames/<frame-id>/hulls.json + manifest, summary.json.")
+@click.option("--workers", type=click.IntRange(1, 256), default=BatchConfig.workers,
+              show_default=True, help="Worker processes (local pool or LocalCluster).")
+@click.option("--engine", type=click.Choice(ENGINES), default=BatchConfig.engine,
+              show_default=True, help="Local process pool or Dask.")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Dask scheduler of an existing cluster (default: start a LocalCluster).")
+@click.option("--force", is_flag=True, help="Recompute frames that already have results.")
+@click.option("--fail-fast", is_flag=True, help="Stop at the first failed frame.")
+@config_options(IngestConfig)
+@config_options(FilterConfig)
+@config_options(SegmentConfig)
+@seed_option
+@click.pass_context
+def batch_cmd(ctx, input_dir, out, workers, engine, scheduler, force, fail_fast, **kwargs):
+    """Convex hulls for every frame of a recorded depth sequence.
+
+    INPUT is a folder of frame folders, numbered depth/colour images with one
+    camera.json, or a TUM RGB-D sequence (depth.txt/rgb.txt or an associations file;
+    depth scale 5000). Finished frames (same inputs, config and version) are skipped
+    unless --force; a bad frame is recorded as failed and the rest go on. Object ids are
+    kept stable across frames. Exit code 1 when any frame failed.
+    """
+    icfg = config_from_options(IngestConfig, IngestConfig(), kwargs)
+    fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
+    scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
+    bcfg = BatchConfig(workers=workers, engine=engine, scheduler=scheduler, force=force,
+                       fail_fast=fail_fast)
+    opts = opts_of(ctx)
+    summary = run_batch(input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg,
+                        progress=_Progress(quiet=False))
+    click.echo(_table(summary), err=True)
+    emit(ctx, summary, f"summary in {out / 'summary.json'}")
+    if summary["n_failed"]:
+        first = next(r for r in summary["frames"] if r["status"] == "failed")
+        raise DataError(f"{summary['n_failed']} of {summary['n_frames']} frame(s) failed "
+                        f"(first: {first['frame_id']}: {first['error']}); see "
+                        f"{out / 'summary.json'}")
