@@ -35,6 +35,11 @@ _GJK_REL_TOL = 1e-13
 _GJK_ZERO_REL = 1e-13
 # EPA face growth accepted as converged, relative to the polytope size.
 _EPA_REL_TOL = 1e-12
+#: The broadphase skips a pair only when its lower bound exceeds activation_m by this
+#: much: the bounds are rounded like any float64 result (~1e-16 of the coordinates),
+#: so a pair at exactly the activation distance (e.g. touching with activation 0) is
+#: still evaluated. 1 nm is far below any sensor or model resolution.
+SKIP_SLACK_M = 1e-9
 
 
 @njit(cache=True, inline="always")
@@ -822,7 +827,8 @@ def _point_in_planes(planes, px, py, pz, out):
     out[4] = px - best * planes[bi, 0]
     out[5] = py - best * planes[bi, 1]
     out[6] = pz - best * planes[bi, 2]
-    out[7], out[8], out[9] = -planes[bi, 0], -planes[bi, 1], -planes[bi, 2]
+    # the way out of the hull is along the nearest facet's outward normal
+    out[7], out[8], out[9] = planes[bi, 0], planes[bi, 1], planes[bi, 2]
     return True
 
 
@@ -877,7 +883,7 @@ def batch_query(
             g1 = max(hlo[h, 1] - hi1, lo1 - hhi[h, 1], 0.0)
             g2 = max(hlo[h, 2] - hi2, lo2 - hhi[h, 2], 0.0)
             lb = max(lb, np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
-            if lb > activation_m:
+            if lb > activation_m + SKIP_SLACK_M:
                 out_d[p, h] = np.inf
                 out_status[p, h] = STATUS_SKIPPED
                 continue
@@ -890,12 +896,12 @@ def batch_query(
                 else:
                     st, _ = core_distance(
                         core, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr,
-                        out, activation_m + r,
+                        out, activation_m + r + SKIP_SLACK_M,
                     )  # fmt: skip
             else:
                 st, _ = core_distance(
                     core, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr, out,
-                    activation_m + r,
+                    activation_m + r + SKIP_SLACK_M,
                 )  # fmt: skip
             if st == STATUS_SKIPPED:
                 out_d[p, h] = np.inf

@@ -310,7 +310,7 @@ def _query_fcl(hullset, prims, radii, act, dist, pr, ph, nrm, status) -> None:
 
     hulls = hullset.fcl_objects()
     request = _request()
-    todo = lower_bounds(hullset, prims, radii) <= act
+    todo = lower_bounds(hullset, prims, radii) <= act + _kernels.SKIP_SLACK_M
     for p in np.flatnonzero(todo.any(axis=1)):
         obj = segment_object(prims[p, 0], prims[p, 1])
         for h in np.flatnonzero(todo[p]):
