@@ -1,0 +1,75 @@
+"""Batch throughput: frames per second on the sample sequence with 1 and 2 local
+workers and with Dask (LocalCluster, 2 workers).
+
+    OMP_NUM_THREADS=1 python bench/batch.py --json [--copies 4]
+
+The 8-frame sample sequence is repeated `--copies` times (as distinct frame ids) so
+the run is long enough to amortise worker start-up; every figure is end-to-end wall
+time of `run_batch(..., force=True)`, start-up of the pool/cluster included, median of
+`--repeats` runs. Results of the three engines are checked to be byte-identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SEQ = ROOT / "data/sample_scans/box_bottle_seq"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--copies", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+
+    from kinect2hull.batch import BatchConfig, run_batch
+    from kinect2hull.config import FilterConfig, IngestConfig
+    from kinect2hull.segment import SegmentConfig
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        seq = tmp / "seq"
+        for c in range(args.copies):
+            for f in sorted(SEQ.glob("frame_*")):
+                shutil.copytree(f, seq / f"c{c}_{f.name}")
+        n = len(list(seq.iterdir()))
+        runs = {"1_worker": BatchConfig(workers=1, force=True),
+                "2_workers": BatchConfig(workers=2, force=True),
+                "dask_2_workers": BatchConfig(workers=2, engine="dask", force=True)}
+        fps, outputs = {}, {}
+        for name, cfg in runs.items():
+            ts = []
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                s = run_batch(seq, tmp / name, IngestConfig(), FilterConfig(), SegmentConfig(),
+                              0, cfg)
+                ts.append(time.perf_counter() - t0)
+                assert s["n_ok"] == n, s
+            fps[name] = n / float(np.median(ts))
+            outputs[name] = {p.relative_to(tmp / name): p.read_bytes()
+                             for p in sorted((tmp / name / "frames").glob("*/hulls.json"))}
+        identical = outputs["1_worker"] == outputs["2_workers"] == outputs["dask_2_workers"]
+    out = {
+        "frames": n,
+        "fps_1_worker": round(fps["1_worker"], 3),
+        "fps_2_workers": round(fps["2_workers"], 3),
+        "fps_dask_2_workers": round(fps["dask_2_workers"], 3),
+        "speedup_2_workers": round(fps["2_workers"] / fps["1_worker"], 3),
+        "dask_vs_local_2_workers": round(fps["dask_2_workers"] / fps["2_workers"], 3),
+        "identical_results": identical,
+        "targets": {"speedup_2_workers": 1.7, "dask_within": 0.15},
+    }
+    print(json.dumps(out, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()
