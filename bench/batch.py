@@ -42,22 +42,35 @@ def main() -> None:
             for f in sorted(SEQ.glob("frame_*")):
                 shutil.copytree(f, seq / f"c{c}_{f.name}")
         n = len(list(seq.iterdir()))
-        runs = {"1_worker": BatchConfig(workers=1, force=True),
-                "2_workers": BatchConfig(workers=2, force=True),
-                "dask_2_workers": BatchConfig(workers=2, engine="dask", force=True)}
+        runs = {
+            "1_worker": BatchConfig(workers=1, force=True),
+            "2_workers": BatchConfig(workers=2, force=True),
+            "dask_2_workers": BatchConfig(workers=2, engine="dask", force=True),
+        }
         fps, outputs = {}, {}
         for name, cfg in runs.items():
             ts = []
             for _ in range(args.repeats):
                 t0 = time.perf_counter()
-                s = run_batch(seq, tmp / name, IngestConfig(), FilterConfig(), SegmentConfig(),
-                              0, cfg)
+                s = run_batch(
+                    seq,
+                    tmp / name,
+                    IngestConfig(),
+                    FilterConfig(),
+                    SegmentConfig(),
+                    0,
+                    cfg,
+                )
                 ts.append(time.perf_counter() - t0)
                 assert s["n_ok"] == n, s
             fps[name] = n / float(np.median(ts))
-            outputs[name] = {p.relative_to(tmp / name): p.read_bytes()
-                             for p in sorted((tmp / name / "frames").glob("*/hulls.json"))}
-        identical = outputs["1_worker"] == outputs["2_workers"] == outputs["dask_2_workers"]
+            outputs[name] = {
+                p.relative_to(tmp / name): p.read_bytes()
+                for p in sorted((tmp / name / "frames").glob("*/hulls.json"))
+            }
+        identical = (
+            outputs["1_worker"] == outputs["2_workers"] == outputs["dask_2_workers"]
+        )
     out = {
         "frames": n,
         "fps_1_worker": round(fps["1_worker"], 3),

@@ -27,9 +27,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 # the preview picture is part of a normal run; measure with it when its module exists
 PREVIEW = [] if (ROOT / "kinect2hull/exchange/preview.py").is_file() else ["--no-preview"]
-FRAMES = [ROOT / "data/sample_scans/box_bottle"] + sorted(
-    (ROOT / "data/sample_scans/box_bottle_seq").glob("frame_*")
-) + [ROOT / "data/sample_scans/tum_fr2_desk", ROOT / "data/sample_scans/pcl_milk_bottles"]
+FRAMES = (
+    [ROOT / "data/sample_scans/box_bottle"]
+    + sorted((ROOT / "data/sample_scans/box_bottle_seq").glob("frame_*"))
+    + [
+        ROOT / "data/sample_scans/tum_fr2_desk",
+        ROOT / "data/sample_scans/pcl_milk_bottles",
+    ]
+)
 
 
 def main() -> None:
@@ -53,8 +58,10 @@ def main() -> None:
             cloud = load_frame(inp, icfg)
             res = filter_cloud(cloud, cfg, np.random.default_rng(0))
             ts.append(time.perf_counter() - t0)
-        per_frame[f.name] = {"median_ms": round(1e3 * float(np.median(ts)), 2),
-                             "objects": len(res.objects)}
+        per_frame[f.name] = {
+            "median_ms": round(1e3 * float(np.median(ts)), 2),
+            "objects": len(res.objects),
+        }
     all_ms = [v["median_ms"] for v in per_frame.values()]
 
     # peer: Open3D's C++ filters on the same sample frame (points only, no image tests)
@@ -67,7 +74,9 @@ def main() -> None:
         t0 = time.perf_counter()
         pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.points_world))
         pc = pc.voxel_down_sample(cfg.voxel_size_m)
-        pc, _ = pc.remove_statistical_outlier(cfg.statistical_k, cfg.statistical_std_ratio)
+        pc, _ = pc.remove_statistical_outlier(
+            cfg.statistical_k, cfg.statistical_std_ratio
+        )
         _, inl = pc.segment_plane(cfg.plane_threshold_m, 3, 256)
         rest = pc.select_by_index(inl, invert=True)
         np.asarray(rest.cluster_dbscan(cfg.cluster_tolerance_m, 10))
@@ -77,8 +86,21 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, OMP_NUM_THREADS="1")
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "kinect2hull", "scan-to-hulls", str(FRAMES[0]),
-                        "-o", tmp, *PREVIEW], check=True, env=env, capture_output=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "kinect2hull",
+                "scan-to-hulls",
+                str(FRAMES[0]),
+                "-o",
+                tmp,
+                *PREVIEW,
+            ],
+            check=True,
+            env=env,
+            capture_output=True,
+        )
         wall = time.perf_counter() - t0
         rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     out = {
@@ -86,7 +108,9 @@ def main() -> None:
         "median_ms_synthetic": per_frame[FRAMES[0].name]["median_ms"],
         "per_frame": per_frame,
         "open3d_chain_median_ms": round(o3d_ms, 2),
-        "ratio_vs_open3d_chain": round(o3d_ms / per_frame[FRAMES[0].name]["median_ms"], 2),
+        "ratio_vs_open3d_chain": round(
+            o3d_ms / per_frame[FRAMES[0].name]["median_ms"], 2
+        ),
         "peak_rss_mb": round(rss_kb / 1024.0, 1),
         "scan_to_hulls_wall_s": round(wall, 2),
         "target_ms": 40.0,

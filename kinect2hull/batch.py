@@ -55,8 +55,17 @@ def _task_hash(spec: FrameSpec, configs: dict[str, Any], seed: int) -> str:
     h = hashlib.sha256()
     for p in (spec.depth, spec.color, spec.camera):
         h.update((sha256_file(p) if p is not None and p.is_file() else "-").encode())
-    h.update(json.dumps({"configs": configs, "camera_doc": spec.camera_doc, "seed": seed,
-                         "version": __version__}, sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {
+                "configs": configs,
+                "camera_doc": spec.camera_doc,
+                "seed": seed,
+                "version": __version__,
+            },
+            sort_keys=True,
+        ).encode()
+    )
     return h.hexdigest()
 
 
@@ -65,7 +74,10 @@ def _is_done(frame_dir: Path, task_hash: str) -> bool:
         man = json.loads((frame_dir / "manifest.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    return man.get("config", {}).get("task_hash") == task_hash and (frame_dir / FRAME_HULLS).is_file()
+    return (
+        man.get("config", {}).get("task_hash") == task_hash
+        and (frame_dir / FRAME_HULLS).is_file()
+    )
 
 
 def process_frame(task: dict) -> dict:
@@ -82,22 +94,43 @@ def process_frame(task: dict) -> dict:
         fcfg = config_from_mapping(FilterConfig, task["configs"]["filter"], "filter")
         scfg = config_from_mapping(SegmentConfig, task["configs"]["segment"], "segment")
         inp = FrameInput(
-            depth=Path(task["depth"]), color=Path(task["color"]) if task["color"] else None,
+            depth=Path(task["depth"]),
+            color=Path(task["color"]) if task["color"] else None,
             camera=Path(task["camera"]) if task["camera"] else None,
             camera_doc=task["camera_doc"],
         )
-        s = scan_to_hulls(inp, Path(task["out_dir"]), icfg, fcfg, scfg, task["seed"],
-                          preview=False, command="batch", objects_ply=False,
-                          hulls_name=FRAME_HULLS, extra_manifest={"task_hash": task["hash"]})
-        return {"frame_id": fid, "status": "ok", "objects": s["objects"],
-                "hulls": len(s["hulls"]), "points": s["points"], "timings_s": s["timings_s"],
-                "seconds": round(time.perf_counter() - t0, 4)}
+        s = scan_to_hulls(
+            inp,
+            Path(task["out_dir"]),
+            icfg,
+            fcfg,
+            scfg,
+            task["seed"],
+            preview=False,
+            command="batch",
+            objects_ply=False,
+            hulls_name=FRAME_HULLS,
+            extra_manifest={"task_hash": task["hash"]},
+        )
+        return {
+            "frame_id": fid,
+            "status": "ok",
+            "objects": s["objects"],
+            "hulls": len(s["hulls"]),
+            "points": s["points"],
+            "timings_s": s["timings_s"],
+            "seconds": round(time.perf_counter() - t0, 4),
+        }
     except Kinect2HullError as exc:
         err = str(exc)
     except Exception as exc:  # isolation: one bad frame must not stop the batch
         err = f"internal error {type(exc).__name__}: {exc}"
-    return {"frame_id": fid, "status": "failed", "error": err.splitlines()[0] if err else "",
-            "seconds": round(time.perf_counter() - t0, 4)}
+    return {
+        "frame_id": fid,
+        "status": "failed",
+        "error": err.splitlines()[0] if err else "",
+        "seconds": round(time.perf_counter() - t0, 4),
+    }
 
 
 def _warm(_: int = 0) -> int:
@@ -108,7 +141,9 @@ def _warm(_: int = 0) -> int:
     return os.getpid()
 
 
-def _run_local(tasks: list[dict], workers: int, fail_fast: bool, on_result: Callable) -> None:
+def _run_local(
+    tasks: list[dict], workers: int, fail_fast: bool, on_result: Callable
+) -> None:
     if workers <= 1:
         for t in tasks:
             r = process_frame(t)
@@ -145,7 +180,9 @@ def _run_dask(tasks: list[dict], cfg: BatchConfig, on_result: Callable) -> None:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise ConfigError("--engine dask needs Dask: pip install 'kinect2hull[dask]'") from None
+        raise ConfigError(
+            "--engine dask needs Dask: pip install 'kinect2hull[dask]'"
+        ) from None
     old = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = "1"
     cluster = None
@@ -154,10 +191,16 @@ def _run_dask(tasks: list[dict], cfg: BatchConfig, on_result: Callable) -> None:
             try:
                 client = Client(cfg.scheduler, timeout="10s")
             except (OSError, TimeoutError) as exc:
-                raise DataError(f"cannot reach Dask scheduler {cfg.scheduler}: {exc}") from None
+                raise DataError(
+                    f"cannot reach Dask scheduler {cfg.scheduler}: {exc}"
+                ) from None
         else:
-            cluster = LocalCluster(n_workers=max(cfg.workers, 1), threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
+            cluster = LocalCluster(
+                n_workers=max(cfg.workers, 1),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
             client = Client(cluster)
         try:
             futs = client.map(process_frame, tasks, pure=False)
@@ -193,12 +236,17 @@ def run_batch(
     from .tracking import assign_ids
 
     if cfg.engine not in ENGINES:
-        raise ConfigError(f"--engine: expected one of {', '.join(ENGINES)}, got {cfg.engine!r}")
+        raise ConfigError(
+            f"--engine: expected one of {', '.join(ENGINES)}, got {cfg.engine!r}"
+        )
     if cfg.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {cfg.workers}")
     frames = discover_frames(input_dir)
-    configs = {"ingest": config_to_dict(icfg), "filter": config_to_dict(fcfg),
-               "segment": config_to_dict(scfg)}
+    configs = {
+        "ingest": config_to_dict(icfg),
+        "filter": config_to_dict(fcfg),
+        "segment": config_to_dict(scfg),
+    }
     t_start = time.perf_counter()
     results: dict[str, dict] = {}
     tasks = []
@@ -208,11 +256,19 @@ def run_batch(
         if not cfg.force and _is_done(fdir, h):
             results[spec.frame_id] = {"frame_id": spec.frame_id, "status": "cached"}
             continue
-        tasks.append({"frame_id": spec.frame_id, "depth": str(spec.depth),
-                      "color": str(spec.color) if spec.color else None,
-                      "camera": str(spec.camera) if spec.camera else None,
-                      "camera_doc": spec.camera_doc, "out_dir": str(fdir), "configs": configs,
-                      "seed": seed, "hash": h})
+        tasks.append(
+            {
+                "frame_id": spec.frame_id,
+                "depth": str(spec.depth),
+                "color": str(spec.color) if spec.color else None,
+                "camera": str(spec.camera) if spec.camera else None,
+                "camera_doc": spec.camera_doc,
+                "out_dir": str(fdir),
+                "configs": configs,
+                "seed": seed,
+                "hash": h,
+            }
+        )
     n_total = len(frames)
 
     def on_result(r: dict) -> None:
@@ -221,7 +277,11 @@ def run_batch(
             progress(len(results), n_total, r)
 
     if progress is not None and results:
-        progress(len(results), n_total, {"status": "cached", "frame_id": f"{len(results)} cached"})
+        progress(
+            len(results),
+            n_total,
+            {"status": "cached", "frame_id": f"{len(results)} cached"},
+        )
     if tasks:
         if cfg.engine == "local":
             _run_local(tasks, cfg.workers, cfg.fail_fast, on_result)
@@ -229,7 +289,11 @@ def run_batch(
             _run_dask(tasks, cfg, on_result)
 
     # stable ids across frames, in frame order, from every finished frame
-    ok_ids = [s.frame_id for s in frames if results.get(s.frame_id, {}).get("status") in ("ok", "cached")]
+    ok_ids = [
+        s.frame_id
+        for s in frames
+        if results.get(s.frame_id, {}).get("status") in ("ok", "cached")
+    ]
     frame_hulls = []
     for fid in ok_ids:
         hulls, meta = read_hulls(out_dir / "frames" / fid / FRAME_HULLS)
@@ -238,12 +302,24 @@ def run_batch(
     from dataclasses import replace as dc_replace
 
     for (fid, hulls, meta), mp_ in zip(frame_hulls, maps, strict=True):
-        stable = [dc_replace(h, id=mp_[h.id], object=int(mp_[h.id][3:].split("-")[0]),
-                             meta={**h.meta, "frame_id": h.id}) for h in hulls]
+        stable = [
+            dc_replace(
+                h,
+                id=mp_[h.id],
+                object=int(mp_[h.id][3:].split("-")[0]),
+                meta={**h.meta, "frame_id": h.id},
+            )
+            for h in hulls
+        ]
         extra = {k: v for k, v in meta.items() if k not in ("schema", "frame", "units")}
-        write_hulls(out_dir / "frames" / fid / "hulls.json", stable, **extra, frame_id=fid)
+        write_hulls(
+            out_dir / "frames" / fid / "hulls.json", stable, **extra, frame_id=fid
+        )
         results[fid]["hull_ids"] = [h.id for h in stable]
-    rows = [results.get(s.frame_id, {"frame_id": s.frame_id, "status": "not run"}) for s in frames]
+    rows = [
+        results.get(s.frame_id, {"frame_id": s.frame_id, "status": "not run"})
+        for s in frames
+    ]
     failed = [r for r in rows if r["status"] == "failed"]
     summary = {
         "schema": "kinect2hull.batch/1",

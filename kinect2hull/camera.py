@@ -44,7 +44,9 @@ class Camera:
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
                 raise ConfigError(f"camera {name}: must be a positive integer, got {v!r}")
         for name in ("fx", "fy", "depth_scale", "depth_trunc_m"):
-            object.__setattr__(self, name, check_positive(getattr(self, name), f"camera {name}"))
+            object.__setattr__(
+                self, name, check_positive(getattr(self, name), f"camera {name}")
+            )
         for name in ("cx", "cy"):
             v = float(getattr(self, name))
             if not np.isfinite(v):
@@ -59,7 +61,9 @@ class Camera:
     @property
     def K(self) -> np.ndarray:
         """(3, 3) intrinsic matrix."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+        return np.array(
+            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
+        )
 
     @property
     def world2camera(self) -> np.ndarray:
@@ -71,7 +75,9 @@ class Camera:
         """(3,) optical centre in the world frame, metres."""
         return np.array(self.camera2world[:3, 3])
 
-    def project(self, points_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def project(
+        self, points_camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Project (n, 3) camera-frame points: returns (u, v, z) float arrays (pixels, m)."""
         p = np.asarray(points_camera, dtype=np.float64)
         z = p[:, 2]
@@ -85,4 +91,6 @@ class Camera:
         u = np.arange(self.width, dtype=np.float64)
         v = np.arange(self.height, dtype=np.float64)
         uu, vv = np.meshgrid(u, v)
-        return np.stack([(uu - self.cx) / self.fx, (vv - self.cy) / self.fy, np.ones_like(uu)], -1)
+        return np.stack(
+            [(uu - self.cx) / self.fx, (vv - self.cy) / self.fy, np.ones_like(uu)], -1
+        )

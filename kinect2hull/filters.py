@@ -15,10 +15,10 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .config import FilterConfig
+from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
 from .errors import DataError
 from .ingest import Cloud
 from .noise import axial_sigma_m
-from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
 
 
 # --------------------------------------------------------------------------- image space
@@ -151,7 +151,9 @@ def statistical_outlier_indices(
     return np.flatnonzero(md <= thr).astype(np.int64)
 
 
-def radius_outlier_indices(points: np.ndarray, radius_m: float, min_neighbors: int) -> np.ndarray:
+def radius_outlier_indices(
+    points: np.ndarray, radius_m: float, min_neighbors: int
+) -> np.ndarray:
     """Indices of points with at least `min_neighbors` others within `radius_m`."""
     if len(points) == 0 or min_neighbors <= 0:
         return np.arange(len(points), dtype=np.int64)
@@ -256,37 +258,7 @@ def euclidean_clusters(
         (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
     )
     _, labels = connected_components(graph, directed=False)
-    counts = np.bincount(labels)
-    order = np.lexsort((np.arange(len(counts)), -counts))
-    out = []
-    for lab in order:
-        c = counts[lab]
-        if c < min_points:
-            break
-        if max_points is not None and c > max_points:
-            continue
-        out.append(np.flatnonzero(labels == lab).astype(np.int64))
-    return out
-
-
-# --------------------------------------------------------------------------- the chain
-@dataclass(frozen=True)
-class FilterResult:
-    """What `filter_cloud` found.
-
-    objects : list of (k_i,) int64 index arrays into the input cloud, one per object,
-        largest first.
-    kept : (m,) int64 indices of the points that survived every filter before
-        clustering (objects are subsets of it).
-    support_plane : (4,) [a, b, c, d] world-frame plane of the table/floor (normal
-        toward the camera) or None when none was found/asked for.
-    removed : dict filter name -> number of points it removed.
-    """
-
-    objects: list[np.ndarray]
-    kept: np.ndarray
-    support_plane: np.ndarray | None
-    removed: dict[str, int] = field(default_factory=dict)
+    return _order_clusters(labels, min_points, max_points)
 
 
 # --------------------------------------------------------------------------- organised
@@ -339,7 +311,9 @@ def organised_statistical_keep(dists: np.ndarray, k: int, std_ratio: float) -> n
     part = np.partition(dists, k - 1, axis=1)[:, :k]
     finite = np.isfinite(part)
     cnt = finite.sum(axis=1)
-    md = np.where(cnt > 0, np.where(finite, part, 0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
+    md = np.where(
+        cnt > 0, np.where(finite, part, 0).sum(axis=1) / np.maximum(cnt, 1), np.inf
+    )
     ok = np.isfinite(md)
     if not np.any(ok):
         return ok
@@ -380,7 +354,9 @@ def organised_clusters(
     return connected_components(graph, directed=False)[1]
 
 
-def _order_clusters(labels: np.ndarray, min_points: int, max_points: int | None) -> list[np.ndarray]:
+def _order_clusters(
+    labels: np.ndarray, min_points: int, max_points: int | None
+) -> list[np.ndarray]:
     """Index arrays per label, largest first (ties: lowest first index), size-filtered."""
     if len(labels) == 0:
         return []
@@ -419,18 +395,27 @@ class FilterResult:
     removed: dict[str, int] = field(default_factory=dict)
 
 
-def _find_support(pts: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, view: np.ndarray):
+def _find_support(
+    pts: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, view: np.ndarray
+):
     up = None if cfg.support_up is None else np.asarray(cfg.support_up, dtype=np.float64)
     plane = fit_plane_ransac(
-        pts, cfg.plane_threshold_m, rng, iterations=cfg.plane_iterations, up=up,
-        max_tilt_deg=cfg.plane_max_tilt_deg, viewpoint=view,
+        pts,
+        cfg.plane_threshold_m,
+        rng,
+        iterations=cfg.plane_iterations,
+        up=up,
+        max_tilt_deg=cfg.plane_max_tilt_deg,
+        viewpoint=view,
     )
     if plane is None or len(plane.inliers) < cfg.plane_min_points:
         return None
     return plane.equation
 
 
-def _above_support(pts: np.ndarray, plane_eq: np.ndarray | None, cfg: FilterConfig) -> np.ndarray:
+def _above_support(
+    pts: np.ndarray, plane_eq: np.ndarray | None, cfg: FilterConfig
+) -> np.ndarray:
     """(n,) bool: points clearly above the support (toward the camera side).
 
     The support itself, a thin band above it (contact points would glue objects to the
@@ -442,7 +427,9 @@ def _above_support(pts: np.ndarray, plane_eq: np.ndarray | None, cfg: FilterConf
     return sd > max(cfg.plane_threshold_m, cfg.plane_clearance_m)
 
 
-def filter_cloud(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+def filter_cloud(
+    cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator
+) -> FilterResult:
     """Run the whole filter chain on a Cloud; raise DataError if no object remains.
 
     Organised clouds (depth frames, organised PCD) take the image-space path: range
@@ -451,7 +438,11 @@ def filter_cloud(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> F
     neighbourhoods, then labels are carried back to every full-resolution pixel, and
     each object is voxel-downsampled. Unorganised clouds take the KD-tree path.
     """
-    if cloud.depth_m is not None and len(cloud.pixel_index) and cloud.pixel_index.min() >= 0:
+    if (
+        cloud.depth_m is not None
+        and len(cloud.pixel_index)
+        and cloud.pixel_index.min() >= 0
+    ):
         return _filter_organised(cloud, cfg, rng)
     return _filter_unorganised(cloud, cfg, rng)
 
@@ -463,7 +454,9 @@ def _no_objects(cfg: FilterConfig) -> DataError:
     )
 
 
-def _finish(objects_full: list[np.ndarray], pts: np.ndarray, cfg: FilterConfig, removed: dict):
+def _finish(
+    objects_full: list[np.ndarray], pts: np.ndarray, cfg: FilterConfig, removed: dict
+):
     out, n_vox = [], 0
     for o in objects_full:
         k = voxel_downsample_indices(pts[o], cfg.voxel_size_m)
@@ -473,7 +466,9 @@ def _finish(objects_full: list[np.ndarray], pts: np.ndarray, cfg: FilterConfig, 
     return out
 
 
-def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+def _filter_organised(
+    cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator
+) -> FilterResult:
     cam = cloud.camera
     h, w = cloud.depth_m.shape
     removed: dict[str, int] = {}
@@ -482,8 +477,11 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     removed["range"] = int(np.count_nonzero(z > 0) - np.count_nonzero(good))
     if cfg.flying_pixels:
         fly = flying_pixel_mask(
-            np.where(good, z, 0.0), cam.fx, k_sigma=cfg.flying_k_sigma,
-            radius_px=cfg.flying_radius_px, max_slope_deg=cfg.flying_max_slope_deg,
+            np.where(good, z, 0.0),
+            cam.fx,
+            k_sigma=cfg.flying_k_sigma,
+            radius_px=cfg.flying_radius_px,
+            max_slope_deg=cfg.flying_max_slope_deg,
             dilate_px=cfg.flying_dilate_px,
         )
         removed["flying_pixels"] = int(np.count_nonzero(fly))
@@ -500,19 +498,33 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
         gi = np.flatnonzero(good)
         inside = np.zeros(h * w, dtype=bool)
-        inside[gi[box_indices(pts_of(gi), np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))]] = True
+        inside[
+            gi[
+                box_indices(
+                    pts_of(gi),
+                    np.asarray(cfg.workspace_min_m),
+                    np.asarray(cfg.workspace_max_m),
+                )
+            ]
+        ] = True
         removed["workspace"] = int(np.count_nonzero(good & ~inside))
         good &= inside
     # decimated grid
     s = max(int(cfg.grid_stride), 1)
     gshape = ((h + s - 1) // s, (w + s - 1) // s)
-    gpix = (np.arange(gshape[0])[:, None] * s * w + np.arange(gshape[1])[None, :] * s).ravel()
+    gpix = (
+        np.arange(gshape[0])[:, None] * s * w + np.arange(gshape[1])[None, :] * s
+    ).ravel()
     cand = np.flatnonzero(good[gpix])
     gpts = np.zeros((len(gpix), 3))
     gpts[cand] = pts_of(gpix[cand])
     if len(cand) == 0:
         raise DataError("no valid depth left after range clip and flying-pixel removal")
-    plane_eq = _find_support(gpts[cand], cfg, rng, cam.center_world) if cfg.support_plane else None
+    plane_eq = (
+        _find_support(gpts[cand], cfg, rng, cam.center_world)
+        if cfg.support_plane
+        else None
+    )
     above = _above_support(gpts[cand], plane_eq, cfg)
     removed["support_plane_grid"] = int(np.count_nonzero(~above))
     cand = cand[above]
@@ -522,18 +534,24 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
         dist = organised_neighbor_distances(gpts, gshape, cand, cfg.window_px)
         keep = np.ones(len(cand), dtype=bool)
         if cfg.statistical_k > 0:
-            keep &= organised_statistical_keep(dist, cfg.statistical_k, cfg.statistical_std_ratio)
+            keep &= organised_statistical_keep(
+                dist, cfg.statistical_k, cfg.statistical_std_ratio
+            )
             removed["statistical_outliers_grid"] = int(np.count_nonzero(~keep))
         if cfg.radius_min_neighbors > 0:
             rk = (dist <= cfg.radius_m).sum(axis=1) >= cfg.radius_min_neighbors
             removed["radius_outliers_grid"] = int(np.count_nonzero(keep & ~rk))
             keep &= rk
         cand = cand[keep]
-    labels = organised_clusters(gpts, gshape, cand, cfg.cluster_tolerance_m, cfg.window_px)
+    labels = organised_clusters(
+        gpts, gshape, cand, cfg.cluster_tolerance_m, cfg.window_px
+    )
     # stride^2 full-resolution pixels stand behind each grid node
-    clusters = _order_clusters(labels, max(1, cfg.cluster_min_points // (s * s)),
-                               None if cfg.cluster_max_points is None
-                               else cfg.cluster_max_points // (s * s))
+    clusters = _order_clusters(
+        labels,
+        max(1, cfg.cluster_min_points // (s * s)),
+        None if cfg.cluster_max_points is None else cfg.cluster_max_points // (s * s),
+    )
     if cfg.max_objects:
         clusters = clusters[: cfg.max_objects]
     removed["small_clusters_grid"] = int(len(cand) - sum(len(c) for c in clusters))
@@ -547,7 +565,9 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     # only pixels next to a labelled grid node can take a label
     import cv2
 
-    near = cv2.dilate((gl >= 0).astype(np.uint8).reshape(gshape), np.ones((3, 3), np.uint8))
+    near = cv2.dilate(
+        (gl >= 0).astype(np.uint8).reshape(gshape), np.ones((3, 3), np.uint8)
+    )
     fi = np.flatnonzero(good)
     fv, fu = np.divmod(fi, w)
     sel = near.reshape(-1)[(fv // s) * gshape[1] + fu // s] > 0
@@ -558,7 +578,17 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     best_l = -np.ones(len(fi), dtype=np.int64)
     tol2 = cfg.cluster_tolerance_m**2
     todo = np.arange(len(fi))
-    for dv, du in ((0, 0), (0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+    for dv, du in (
+        (0, 0),
+        (0, -1),
+        (0, 1),
+        (-1, 0),
+        (1, 0),
+        (-1, -1),
+        (-1, 1),
+        (1, -1),
+        (1, 1),
+    ):
         if len(todo) == 0:
             break
         gv, gu = fv[todo] // s + dv, fu[todo] // s + du
@@ -575,7 +605,8 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     pix_sorted = fi[hit][order]
     bounds = np.searchsorted(best_l[hit][order], np.arange(len(clusters) + 1))
     objects_full = [
-        np.sort(cloud_of_pixel[pix_sorted[bounds[k] : bounds[k + 1]]]) for k in range(len(clusters))
+        np.sort(cloud_of_pixel[pix_sorted[bounds[k] : bounds[k + 1]]])
+        for k in range(len(clusters))
     ]
     objects = _finish(objects_full, cloud.points_world, cfg, removed)
     objects = [o for o in objects if len(o) >= 4]
@@ -584,7 +615,9 @@ def _filter_organised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator)
     return FilterResult(objects=objects, support_plane=plane_eq, removed=removed)
 
 
-def _filter_unorganised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator) -> FilterResult:
+def _filter_unorganised(
+    cloud: Cloud, cfg: FilterConfig, rng: np.random.Generator
+) -> FilterResult:
     removed: dict[str, int] = {}
     pts = cloud.points_world
     r = np.linalg.norm(pts - cloud.camera.center_world, axis=1)
@@ -592,7 +625,9 @@ def _filter_unorganised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generato
     removed["range"] = len(pts) - len(idx)
     removed["flying_pixels"] = 0  # not applicable: the cloud has no image grid
     if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
-        k = box_indices(pts[idx], np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m))
+        k = box_indices(
+            pts[idx], np.asarray(cfg.workspace_min_m), np.asarray(cfg.workspace_max_m)
+        )
         removed["workspace"] = len(idx) - len(k)
         idx = idx[k]
     k = voxel_downsample_indices(pts[idx], cfg.voxel_size_m)
@@ -600,12 +635,18 @@ def _filter_unorganised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generato
     idx = idx[k]
     if len(idx) == 0:
         raise DataError("no points left after range clip")
-    plane_eq = _find_support(pts[idx], cfg, rng, cloud.camera.center_world) if cfg.support_plane else None
+    plane_eq = (
+        _find_support(pts[idx], cfg, rng, cloud.camera.center_world)
+        if cfg.support_plane
+        else None
+    )
     above = _above_support(pts[idx], plane_eq, cfg)
     removed["support_plane"] = int(np.count_nonzero(~above))
     idx = idx[above]
     if cfg.statistical_k > 0:
-        k = statistical_outlier_indices(pts[idx], cfg.statistical_k, cfg.statistical_std_ratio)
+        k = statistical_outlier_indices(
+            pts[idx], cfg.statistical_k, cfg.statistical_std_ratio
+        )
         removed["statistical_outliers"] = len(idx) - len(k)
         idx = idx[k]
     if cfg.radius_min_neighbors > 0:
@@ -614,11 +655,14 @@ def _filter_unorganised(cloud: Cloud, cfg: FilterConfig, rng: np.random.Generato
         idx = idx[k]
     if len(idx) == 0:
         raise _no_objects(cfg)
-    clusters = euclidean_clusters(pts[idx], cfg.cluster_tolerance_m, cfg.cluster_min_points,
-                                  cfg.cluster_max_points)
+    clusters = euclidean_clusters(
+        pts[idx], cfg.cluster_tolerance_m, cfg.cluster_min_points, cfg.cluster_max_points
+    )
     if cfg.max_objects:
         clusters = clusters[: cfg.max_objects]
     removed["small_clusters"] = int(len(idx) - sum(len(c) for c in clusters))
     if not clusters:
         raise _no_objects(cfg)
-    return FilterResult(objects=[idx[c] for c in clusters], support_plane=plane_eq, removed=removed)
+    return FilterResult(
+        objects=[idx[c] for c in clusters], support_plane=plane_eq, removed=removed
+    )

@@ -54,7 +54,9 @@ class Hull:
         return np.max(pts @ self.planes[:, :3].T + self.planes[:, 3], axis=1)
 
 
-def dedup_planes(equations: np.ndarray, decimals: int = PLANE_DEDUP_DECIMALS) -> np.ndarray:
+def dedup_planes(
+    equations: np.ndarray, decimals: int = PLANE_DEDUP_DECIMALS
+) -> np.ndarray:
     """Drop repeated rows of (m, 4) plane equations (unit normals, metres).
 
     Coplanar triangles of a hull repeat their plane up to rounding; rows equal after
@@ -69,7 +71,9 @@ def dedup_planes(equations: np.ndarray, decimals: int = PLANE_DEDUP_DECIMALS) ->
     return eq[np.sort(first)]
 
 
-def _orient_faces(vertices: np.ndarray, faces: np.ndarray, interior: np.ndarray) -> np.ndarray:
+def _orient_faces(
+    vertices: np.ndarray, faces: np.ndarray, interior: np.ndarray
+) -> np.ndarray:
     """Flip triangles whose right-hand normal points toward `interior`."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     n = np.cross(b - a, c - a)
@@ -79,7 +83,9 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray, interior: np.ndarray)
     return out
 
 
-def _volume_and_centroid(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, np.ndarray]:
+def _volume_and_centroid(
+    vertices: np.ndarray, faces: np.ndarray
+) -> tuple[float, np.ndarray]:
     """Signed-tetrahedron volume and centroid of a closed outward-oriented mesh."""
     origin = vertices.mean(axis=0)
     a = vertices[faces[:, 0]] - origin
@@ -113,7 +119,9 @@ def hull_from_points(
         ch = ConvexHull(pts)
     except QhullError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else "degenerate"
-        raise DataError(f"hull {hull_id}: points are degenerate (flat or collinear): {first}") from None
+        raise DataError(
+            f"hull {hull_id}: points are degenerate (flat or collinear): {first}"
+        ) from None
     vidx = ch.vertices  # sorted-ish, deterministic for same input
     remap = -np.ones(len(pts), dtype=np.int64)
     remap[vidx] = np.arange(len(vidx))

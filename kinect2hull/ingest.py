@@ -72,7 +72,9 @@ def backproject(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.nda
     pix = np.flatnonzero(flat > 0)
     z = flat[pix]
     v, u = np.divmod(pix, camera.width)
-    pts = np.stack([(u - camera.cx) * z / camera.fx, (v - camera.cy) * z / camera.fy, z], 1)
+    pts = np.stack(
+        [(u - camera.cx) * z / camera.fx, (v - camera.cy) * z / camera.fy, z], 1
+    )
     return pts, pix.astype(np.int64)
 
 
@@ -83,8 +85,13 @@ def world_rays(camera: Camera) -> np.ndarray:
     """(h*w, 3) world-frame ray directions (optical-frame z = 1) per pixel, cached per
     camera: back-projection then costs one multiply-add per point, no per-frame
     rotation."""
-    key = np.array([camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy],
-                   dtype=np.float64).tobytes() + camera.camera2world.tobytes()
+    key = (
+        np.array(
+            [camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy],
+            dtype=np.float64,
+        ).tobytes()
+        + camera.camera2world.tobytes()
+    )
     rays = _RAYS_CACHE.get(key)
     if rays is None:
         r = camera.ray_directions().reshape(-1, 3)
@@ -102,7 +109,9 @@ def cloud_from_depth(
     """A Cloud from a raw uint16 depth image (+ optional (h, w, 3) colour)."""
     depth_m = depth_to_m(depth_raw, camera)
     if not np.any(depth_m > 0):
-        raise DataError("depth image holds no valid depth (all zero or beyond depth_trunc_m)")
+        raise DataError(
+            "depth image holds no valid depth (all zero or beyond depth_trunc_m)"
+        )
     if color is not None and color.shape[:2] != depth_m.shape:
         raise DataError(
             f"colour image is {color.shape[1]}x{color.shape[0]} but depth is "
@@ -154,12 +163,16 @@ def cloud_from_points(
     else:
         h, w = grid
         if (h, w) != (camera.height, camera.width):
-            raise DataError(f"organised cloud is {w}x{h} but the camera says "
-                            f"{camera.width}x{camera.height}")
+            raise DataError(
+                f"organised cloud is {w}x{h} but the camera says "
+                f"{camera.width}x{camera.height}"
+            )
         ok = np.isfinite(pts).all(axis=1) & (pts[:, 2] > 0) & (pts[:, 2] <= trunc)
         pix = np.flatnonzero(ok).astype(np.int64)
         depth_m = np.where(ok, np.nan_to_num(pts[:, 2]), 0.0).reshape(h, w)
     if not np.any(ok):
         raise DataError("point cloud holds no valid points within depth_trunc_m")
     cols = None if colors is None else np.asarray(colors, dtype=np.uint8)[ok]
-    return Cloud(transform_points(camera.camera2world, pts[ok]), pix, cols, depth_m, camera)
+    return Cloud(
+        transform_points(camera.camera2world, pts[ok]), pix, cols, depth_m, camera
+    )

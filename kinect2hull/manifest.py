@@ -15,7 +15,16 @@ from typing import Any
 from . import __version__
 
 SCHEMA = "kinect2hull.manifest/1"
-_PACKAGES = ("numpy", "scipy", "open3d-cpu", "open3d", "trimesh", "coacd", "python-fcl", "click")
+_PACKAGES = (
+    "numpy",
+    "scipy",
+    "open3d-cpu",
+    "open3d",
+    "trimesh",
+    "coacd",
+    "python-fcl",
+    "click",
+)
 
 
 def sha256_file(path: str | Path) -> str:
@@ -52,7 +61,12 @@ class Manifest:
     def add_input(self, role: str, path: str | Path) -> None:
         p = Path(path)
         self.inputs.append(
-            {"role": role, "path": str(p), "bytes": p.stat().st_size, "sha256": sha256_file(p)}
+            {
+                "role": role,
+                "path": str(p),
+                "bytes": p.stat().st_size,
+                "sha256": sha256_file(p),
+            }
         )
 
     @contextmanager

@@ -45,8 +45,16 @@ class FrameInput:
     camera_doc: dict | None = None  # used when `camera` is None (e.g. TUM defaults)
 
     def files(self) -> list[tuple[str, Path]]:
-        return [(r, p) for r, p in (("depth", self.depth), ("color", self.color),
-                                    ("camera", self.camera), ("cloud", self.cloud)) if p]
+        return [
+            (r, p)
+            for r, p in (
+                ("depth", self.depth),
+                ("color", self.color),
+                ("camera", self.camera),
+                ("cloud", self.cloud),
+            )
+            if p
+        ]
 
 
 def resolve_frame(
@@ -152,11 +160,17 @@ def run_ingest(inp: FrameInput, out_dir: Path, icfg: IngestConfig, seed: int) ->
     with m.stage("ingest") as rec:
         cloud = load_frame(inp, icfg)
         rec["points"] = len(cloud.points_world)
-    written = [artifacts.write_cloud(out_dir / "cloud.npz", cloud),
-               write_ply(out_dir / "cloud.ply", cloud.points_world, cloud.colors)]
+    written = [
+        artifacts.write_cloud(out_dir / "cloud.npz", cloud),
+        write_ply(out_dir / "cloud.ply", cloud.points_world, cloud.colors),
+    ]
     _finish_manifest(m, out_dir, written)
-    return {"points": len(cloud.points_world), "organised": cloud.depth_m is not None,
-            "out": str(out_dir), "outputs": [str(p) for p in written]}
+    return {
+        "points": len(cloud.points_world),
+        "organised": cloud.depth_m is not None,
+        "out": str(out_dir),
+        "outputs": [str(p) for p in written],
+    }
 
 
 def _label_colors(n: int) -> np.ndarray:
@@ -164,8 +178,10 @@ def _label_colors(n: int) -> np.ndarray:
     hues = (np.arange(n) * 0.618033988749895) % 1.0
     import colorsys
 
-    return np.array([[int(255 * c) for c in colorsys.hsv_to_rgb(h, 0.8, 0.95)] for h in hues],
-                    dtype=np.uint8).reshape(-1, 3)
+    return np.array(
+        [[int(255 * c) for c in colorsys.hsv_to_rgb(h, 0.8, 0.95)] for h in hues],
+        dtype=np.uint8,
+    ).reshape(-1, 3)
 
 
 def _objects_ply(out_dir: Path, cloud: Cloud, objects: list[np.ndarray]) -> Path:
@@ -175,10 +191,14 @@ def _objects_ply(out_dir: Path, cloud: Cloud, objects: list[np.ndarray]) -> Path
 
 
 def _filter_counts(res: FilterResult) -> dict:
-    return {"removed": res.removed, "objects": len(res.objects),
-            "object_points": [len(o) for o in res.objects],
-            "support_plane": None if res.support_plane is None else
-            np.round(res.support_plane, 6).tolist()}
+    return {
+        "removed": res.removed,
+        "objects": len(res.objects),
+        "object_points": [len(o) for o in res.objects],
+        "support_plane": None
+        if res.support_plane is None
+        else np.round(res.support_plane, 6).tolist(),
+    }
 
 
 def run_filter(cloud_path: Path, out_dir: Path, fcfg: FilterConfig, seed: int) -> dict:
@@ -190,28 +210,51 @@ def run_filter(cloud_path: Path, out_dir: Path, fcfg: FilterConfig, seed: int) -
     with m.stage("filter") as rec:
         res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
         rec.update(_filter_counts(res))
-    written = [artifacts.write_objects(out_dir / "objects.npz", cloud, res.objects, res.support_plane),
-               _objects_ply(out_dir, cloud, res.objects)]
+    written = [
+        artifacts.write_objects(
+            out_dir / "objects.npz", cloud, res.objects, res.support_plane
+        ),
+        _objects_ply(out_dir, cloud, res.objects),
+    ]
     _finish_manifest(m, out_dir, written)
-    return {**_filter_counts(res), "out": str(out_dir), "outputs": [str(p) for p in written]}
+    return {
+        **_filter_counts(res),
+        "out": str(out_dir),
+        "outputs": [str(p) for p in written],
+    }
 
 
-def _segment(cloud: Cloud, objects: list[np.ndarray], plane: np.ndarray | None, scfg, seed: int):
+def _segment(
+    cloud: Cloud, objects: list[np.ndarray], plane: np.ndarray | None, scfg, seed: int
+):
     from .segment import ObjectCloud, decompose_objects_labeled
 
-    objs = [ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
-            for k, o in enumerate(objects)]
-    dec = decompose_objects_labeled(objs, cloud.camera, cloud.depth_m, plane, scfg,
-                                    np.random.default_rng(seed))
+    objs = [
+        ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
+        for k, o in enumerate(objects)
+    ]
+    dec = decompose_objects_labeled(
+        objs, cloud.camera, cloud.depth_m, plane, scfg, np.random.default_rng(seed)
+    )
     if not dec.hulls:
         raise DataError("segmentation produced no hull: " + "; ".join(dec.skipped[:3]))
     return objs, dec
 
 
-def _write_hull_outputs(out_dir: Path, cloud: Cloud, objs, dec, scfg, preview: bool,
-                        hulls_name: str = "hulls.json") -> list[Path]:
-    written = [write_hulls(out_dir / hulls_name, dec.hulls, method=scfg.method,
-                           skipped=dec.skipped)]
+def _write_hull_outputs(
+    out_dir: Path,
+    cloud: Cloud,
+    objs,
+    dec,
+    scfg,
+    preview: bool,
+    hulls_name: str = "hulls.json",
+) -> list[Path]:
+    written = [
+        write_hulls(
+            out_dir / hulls_name, dec.hulls, method=scfg.method, skipped=dec.skipped
+        )
+    ]
     if preview:
         from .exchange.preview import write_preview
 
@@ -219,18 +262,29 @@ def _write_hull_outputs(out_dir: Path, cloud: Cloud, objs, dec, scfg, preview: b
         if cloud.depth_m is not None:
             labels = dec.label_image(objs, cloud.camera.width, cloud.camera.height)
         pts = np.concatenate([o.points_world for o in objs])
-        written.append(write_preview(out_dir / "preview.png", cloud.depth_m, labels, pts,
-                                     dec.hulls))
+        written.append(
+            write_preview(out_dir / "preview.png", cloud.depth_m, labels, pts, dec.hulls)
+        )
     return written
 
 
 def _hull_summary(hulls: list[Hull]) -> list[dict]:
-    return [{"id": h.id, "object": h.object, "vertices": len(h.vertices),
-             "planes": len(h.planes), "volume_m3": round(h.volume_m3, 9),
-             "n_points": h.n_points} for h in hulls]
+    return [
+        {
+            "id": h.id,
+            "object": h.object,
+            "vertices": len(h.vertices),
+            "planes": len(h.planes),
+            "volume_m3": round(h.volume_m3, 9),
+            "n_points": h.n_points,
+        }
+        for h in hulls
+    ]
 
 
-def run_segment(objects_path: Path, out_dir: Path, scfg, seed: int, preview: bool = False) -> dict:
+def run_segment(
+    objects_path: Path, out_dir: Path, scfg, seed: int, preview: bool = False
+) -> dict:
     """Stage `segment`: objects.npz -> OUT/hulls.json (+ preview.png) + manifest."""
     m = _manifest("segment", seed)
     m.add_input("objects", objects_path)
@@ -243,8 +297,12 @@ def run_segment(objects_path: Path, out_dir: Path, scfg, seed: int, preview: boo
         rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
     written = _write_hull_outputs(out_dir, cloud, objs, dec, scfg, preview)
     _finish_manifest(m, out_dir, written)
-    return {"hulls": _hull_summary(dec.hulls), "skipped": dec.skipped, "out": str(out_dir),
-            "outputs": [str(p) for p in written]}
+    return {
+        "hulls": _hull_summary(dec.hulls),
+        "skipped": dec.skipped,
+        "out": str(out_dir),
+        "outputs": [str(p) for p in written],
+    }
 
 
 def scan_to_hulls(
@@ -265,8 +323,11 @@ def scan_to_hulls(
     The manifest is written last, so its presence marks a finished result.
     """
     m = _manifest(command, seed, inp)
-    m.config = {"ingest": config_to_dict(icfg), "filter": config_to_dict(fcfg),
-                "segment": config_to_dict(scfg)}
+    m.config = {
+        "ingest": config_to_dict(icfg),
+        "filter": config_to_dict(fcfg),
+        "segment": config_to_dict(scfg),
+    }
     with m.stage("ingest") as rec:
         cloud = load_frame(inp, icfg)
         rec["points"] = len(cloud.points_world)
@@ -284,10 +345,15 @@ def scan_to_hulls(
     if extra_manifest:
         m.config.update(extra_manifest)
     _finish_manifest(m, out_dir, written)
-    return {"points": len(cloud.points_world), **_filter_counts(res),
-            "hulls": _hull_summary(dec.hulls), "skipped": dec.skipped,
-            "timings_s": {s["name"]: s["seconds"] for s in m.stages},
-            "out": str(out_dir), "outputs": [str(p) for p in written + [out_dir / "manifest.json"]]}
+    return {
+        "points": len(cloud.points_world),
+        **_filter_counts(res),
+        "hulls": _hull_summary(dec.hulls),
+        "skipped": dec.skipped,
+        "timings_s": {s["name"]: s["seconds"] for s in m.stages},
+        "out": str(out_dir),
+        "outputs": [str(p) for p in written + [out_dir / "manifest.json"]],
+    }
 
 
 def run_synth(out_dir: Path, cfg, seed: int, frames: int = 1) -> dict:
@@ -305,16 +371,25 @@ def run_synth(out_dir: Path, cfg, seed: int, frames: int = 1) -> dict:
     scene = tabletop_scene()
     rng = np.random.default_rng(seed)
     written = []
-    folders = [out_dir] if frames == 1 else [out_dir / f"frame_{i:03d}" for i in range(frames)]
+    folders = (
+        [out_dir] if frames == 1 else [out_dir / f"frame_{i:03d}" for i in range(frames)]
+    )
     renders = [render(scene, cfg, rng) for _ in folders]  # all in memory, then write
     for folder, r in zip(folders, renders, strict=True):
-        written += [write_depth_png(folder / "depth.png", r.depth_raw),
-                    write_color_png(folder / "color.png", r.color),
-                    write_camera(folder / "camera.json", r.camera),
-                    write_scene(folder / "scene.json", scene, r.camera.camera2world)]
+        written += [
+            write_depth_png(folder / "depth.png", r.depth_raw),
+            write_color_png(folder / "color.png", r.color),
+            write_camera(folder / "camera.json", r.camera),
+            write_scene(folder / "scene.json", scene, r.camera.camera2world),
+        ]
     m = Manifest(command="synth", seed=seed)
     m.config = {"synth": config_to_dict(cfg), "frames": frames}
     _finish_manifest(m, out_dir, [p.relative_to(out_dir) for p in written])
-    return {"frames": frames, "out": str(out_dir),
-            "objects": [o.name for o in scene.objects],
-            "valid_depth_fraction": [round(float(np.mean(r.depth_raw > 0)), 4) for r in renders]}
+    return {
+        "frames": frames,
+        "out": str(out_dir),
+        "objects": [o.name for o in scene.objects],
+        "valid_depth_fraction": [
+            round(float(np.mean(r.depth_raw > 0)), 4) for r in renders
+        ],
+    }

@@ -55,8 +55,9 @@ def load_recipe(path: str | Path) -> Recipe:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
     unknown = sorted(set(doc) - set(_TABLES))
     if unknown:
-        raise ConfigError(f"{path}: unknown table(s) {', '.join(unknown)}; "
-                          f"valid: {', '.join(_TABLES)}")
+        raise ConfigError(
+            f"{path}: unknown table(s) {', '.join(unknown)}; valid: {', '.join(_TABLES)}"
+        )
     inp = doc.get("input", {})
     keys = set(inp) - {"frame", "cloud", "depth", "color", "camera"}
     if keys:
@@ -76,8 +77,14 @@ def load_recipe(path: str | Path) -> Recipe:
         out_dir=Path(out.get("dir", f"out/{path.stem}")),
         formats=tuple(formats),
         preview=bool(out.get("preview", True)),
-        ingest=config_from_mapping(IngestConfig, doc.get("ingest", {}), f"{path} [ingest]"),
-        filter=config_from_mapping(FilterConfig, doc.get("filter", {}), f"{path} [filter]"),
-        segment=config_from_mapping(SegmentConfig, doc.get("segment", {}), f"{path} [segment]"),
+        ingest=config_from_mapping(
+            IngestConfig, doc.get("ingest", {}), f"{path} [ingest]"
+        ),
+        filter=config_from_mapping(
+            FilterConfig, doc.get("filter", {}), f"{path} [filter]"
+        ),
+        segment=config_from_mapping(
+            SegmentConfig, doc.get("segment", {}), f"{path} [segment]"
+        ),
         extra={k: v for k, v in doc.items() if k == "replay"},
     )

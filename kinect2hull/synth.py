@@ -78,7 +78,9 @@ class Scene:
     objects: list[SceneObject]
     table: SceneObject
     floor: SceneObject
-    support_plane: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0]))
+    support_plane: np.ndarray = field(
+        default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0])
+    )
 
 
 def _pose(xyz: tuple[float, float, float], yaw_deg: float) -> np.ndarray:
@@ -102,7 +104,9 @@ def bottle_profile(
     z2 = z1 + shoulder_height_m
     z3 = z2 + neck_height_m
     s = np.linspace(0.0, 1.0, n_shoulder + 1)[1:-1]
-    shoulder_r = neck_radius_m + (body_radius_m - neck_radius_m) * 0.5 * (1 + np.cos(np.pi * s))
+    shoulder_r = neck_radius_m + (body_radius_m - neck_radius_m) * 0.5 * (
+        1 + np.cos(np.pi * s)
+    )
     rz = [[0.0, 0.0], [body_radius_m, 0.0], [body_radius_m, z1]]
     rz += [[r, z1 + shoulder_height_m * si] for r, si in zip(shoulder_r, s, strict=True)]
     rz += [[neck_radius_m, z2], [neck_radius_m, z3], [0.0, z3]]
@@ -123,16 +127,29 @@ def tabletop_scene() -> Scene:
     if bottle.volume < 0:
         bottle.invert()
     bottle_obj = SceneObject(
-        "bottle", "bottle", bottle_pose, {"profile_m": prof[:, ::-1].tolist(), "parts": parts},
+        "bottle",
+        "bottle",
+        bottle_pose,
+        {"profile_m": prof[:, ::-1].tolist(), "parts": parts},
         bottle,
     )
     table_size = (1.0, 1.0, 0.05)
     table_pose = _pose((0.45, 0.0, -table_size[2] / 2), 0.0)
-    table = SceneObject("table", "box", table_pose, {"size_m": list(table_size)},
-                        trimesh.creation.box(extents=table_size, transform=table_pose))
+    table = SceneObject(
+        "table",
+        "box",
+        table_pose,
+        {"size_m": list(table_size)},
+        trimesh.creation.box(extents=table_size, transform=table_pose),
+    )
     floor_pose = _pose((0.45, 0.0, -0.76), 0.0)
-    floor = SceneObject("floor", "box", floor_pose, {"size_m": [6.0, 6.0, 0.02]},
-                        trimesh.creation.box(extents=(6.0, 6.0, 0.02), transform=floor_pose))
+    floor = SceneObject(
+        "floor",
+        "box",
+        floor_pose,
+        {"size_m": [6.0, 6.0, 0.02]},
+        trimesh.creation.box(extents=(6.0, 6.0, 0.02), transform=floor_pose),
+    )
     return Scene(objects=[box_obj, bottle_obj], table=table, floor=floor)
 
 
@@ -146,9 +163,15 @@ def camera_for(cfg: SynthConfig, rng: np.random.Generator | None = None) -> Came
         c2w[:3, :3] = rotation_about_axis(axis, ang) @ c2w[:3, :3]
         c2w[:3, 3] += rng.normal(0.0, cfg.jitter_pos_m, size=3)
     return Camera(
-        width=cfg.width, height=cfg.height, fx=cfg.fx, fy=cfg.fy,
-        cx=(cfg.width - 1) / 2.0, cy=(cfg.height - 1) / 2.0,
-        depth_scale=cfg.depth_scale, depth_trunc_m=4.0, camera2world=c2w,
+        width=cfg.width,
+        height=cfg.height,
+        fx=cfg.fx,
+        fy=cfg.fy,
+        cx=(cfg.width - 1) / 2.0,
+        cy=(cfg.height - 1) / 2.0,
+        depth_scale=cfg.depth_scale,
+        depth_trunc_m=4.0,
+        camera2world=c2w,
     )
 
 
@@ -264,7 +287,9 @@ def render(scene: Scene, cfg: SynthConfig, rng: np.random.Generator) -> Render:
     return Render(depth_raw=depth_raw, color=color, camera=cam, hit_id=hit_id)
 
 
-def _flying_pixels(z: np.ndarray, cfg: SynthConfig, rng: np.random.Generator) -> np.ndarray:
+def _flying_pixels(
+    z: np.ndarray, cfg: SynthConfig, rng: np.random.Generator
+) -> np.ndarray:
     """Replace pixels at depth edges by mixtures of the two sides (mixed pixels)."""
     out = z.copy()
     h, w = z.shape

@@ -41,7 +41,9 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> float:
     return inter / union if union > 0 else 0.0
 
 
-def assign_ids(frames: list[list[Hull]], cfg: TrackConfig = TrackConfig()) -> list[dict[str, str]]:
+def assign_ids(
+    frames: list[list[Hull]], cfg: TrackConfig = TrackConfig()
+) -> list[dict[str, str]]:
     """For each frame, a map from its hull ids to stable ids "obj{track}-p{part}"."""
     tracks: list[dict] = []  # {"bounds", "parts": {part_id: centroid}, "next_part"}
     out: list[dict[str, str]] = []
@@ -53,8 +55,9 @@ def assign_ids(frames: list[list[Hull]], cfg: TrackConfig = TrackConfig()) -> li
         mapping: dict[str, str] = {}
         assigned: dict[int, int] = {}
         if objs and tracks:
-            iou = np.array([[box_iou(_bounds(by_obj[o]), t["bounds"]) for t in tracks]
-                            for o in objs])
+            iou = np.array(
+                [[box_iou(_bounds(by_obj[o]), t["bounds"]) for t in tracks] for o in objs]
+            )
             rows, cols = linear_sum_assignment(-iou)
             for r, c in zip(rows, cols, strict=True):
                 if iou[r, c] >= cfg.min_iou:

@@ -9,7 +9,9 @@ import numpy as np
 from .errors import ConfigError, DataError
 
 
-def check_points(points: Any, name: str = "points", allow_empty: bool = False) -> np.ndarray:
+def check_points(
+    points: Any, name: str = "points", allow_empty: bool = False
+) -> np.ndarray:
     """Return `points` as a C-contiguous (n, 3) float64 array of finite values.
 
     Raises DataError naming `name` and the actual shape when it is not (n, 3), holds
@@ -86,9 +88,13 @@ def parse_floats(text: str, n: int | None, name: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(p) for p in parts)
     except ValueError:
-        raise ConfigError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+        raise ConfigError(
+            f"{name}: expected comma-separated numbers, got {text!r}"
+        ) from None
     if n is not None and len(vals) != n:
-        raise ConfigError(f"{name}: expected {n} comma-separated numbers, got {len(vals)}")
+        raise ConfigError(
+            f"{name}: expected {n} comma-separated numbers, got {len(vals)}"
+        )
     if not all(np.isfinite(vals)):
         raise ConfigError(f"{name}: values must be finite, got {text!r}")
     return vals

@@ -49,7 +49,10 @@ def local_run(seq4, tmp_path_factory):
 
 
 def _hull_files(out: Path) -> dict[str, bytes]:
-    return {p.parent.name: p.read_bytes() for p in sorted((out / "frames").glob("*/hulls.json"))}
+    return {
+        p.parent.name: p.read_bytes()
+        for p in sorted((out / "frames").glob("*/hulls.json"))
+    }
 
 
 def test_local_pool_processes_every_frame(local_run):
@@ -95,10 +98,24 @@ def test_rerun_skips_finished_frames_and_force_recomputes(local_run, seq4, tmp_p
 def test_sigkill_then_resume_gives_the_complete_identical_set(local_run, seq4, tmp_path):
     out = tmp_path / "killed"
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "kinect2hull", "batch", str(seq4), "-o", str(out),
-           "--workers", "1"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "kinect2hull",
+        "batch",
+        str(seq4),
+        "-o",
+        str(out),
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "frames").glob("*/manifest.json")):
         time.sleep(0.05)
@@ -145,12 +162,19 @@ def _tum_folder(tmp_path: Path, assoc: bool) -> Path:
         shutil.copy(src / "depth.png", d / "depth" / f"{t}.png")
         shutil.copy(src / "color.png", d / "rgb" / f"{float(t) + 0.01:.6f}.png")
     if assoc:
-        (d / "associations.txt").write_text("".join(
-            f"{float(t) + 0.01:.6f} rgb/{float(t) + 0.01:.6f}.png {t} depth/{t}.png\n" for t in ts))
+        (d / "associations.txt").write_text(
+            "".join(
+                f"{float(t) + 0.01:.6f} rgb/{float(t) + 0.01:.6f}.png {t} depth/{t}.png\n"
+                for t in ts
+            )
+        )
     else:
-        (d / "depth.txt").write_text("# depth\n" + "".join(f"{t} depth/{t}.png\n" for t in ts))
-        (d / "rgb.txt").write_text("".join(f"{float(t) + 0.01:.6f} rgb/{float(t) + 0.01:.6f}.png\n"
-                                           for t in ts))
+        (d / "depth.txt").write_text(
+            "# depth\n" + "".join(f"{t} depth/{t}.png\n" for t in ts)
+        )
+        (d / "rgb.txt").write_text(
+            "".join(f"{float(t) + 0.01:.6f} rgb/{float(t) + 0.01:.6f}.png\n" for t in ts)
+        )
     return d
 
 
@@ -159,8 +183,12 @@ def test_tum_sequences(tmp_path, assoc):
     frames = discover_frames(_tum_folder(tmp_path, assoc))
     assert [f.frame_id for f in frames] == ["1311868164.338541", "1311868165.409979"]
     assert all(f.color is not None for f in frames)
-    cloud = load_frame(FrameInput(depth=frames[0].depth, color=frames[0].color,
-                                  camera_doc=frames[0].camera_doc), IngestConfig())
+    cloud = load_frame(
+        FrameInput(
+            depth=frames[0].depth, color=frames[0].color, camera_doc=frames[0].camera_doc
+        ),
+        IngestConfig(),
+    )
     assert frames[0].camera_doc["depth_scale"] == 5000.0
     assert 0.5 < np.median(cloud.depth_m[cloud.depth_m > 0]) < 2.5
 
@@ -193,15 +221,24 @@ def _mutations(rng: np.random.Generator, data: bytes) -> bytes:
             b[i] = int(rng.integers(0, 256))
         return bytes(b)
     if kind == 2:  # wrong header
-        return b"\x89PNX" + bytes(b[4:]) if rng.random() < 0.5 else b"garbage" + bytes(b[:100])
+        return (
+            b"\x89PNX" + bytes(b[4:])
+            if rng.random() < 0.5
+            else b"garbage" + bytes(b[:100])
+        )
     if kind == 3:  # empty
         return b""
     return bytes(b[: len(b) // 2]) + bytes(b[: len(b) // 2])
 
 
 _CAMERA_MUTATIONS = [
-    '{"width": 640}', "[]", "null", '{"width": "640", "height": 480, "fx": 1, "fy": 1, "cx": 0, "cy": 0}',
-    '{"width": 640, "height": 480, "fx": NaN, "fy": 1, "cx": 0, "cy": 0}', "{", "",
+    '{"width": 640}',
+    "[]",
+    "null",
+    '{"width": "640", "height": 480, "fx": 1, "fy": 1, "cx": 0, "cy": 0}',
+    '{"width": 640, "height": 480, "fx": NaN, "fy": 1, "cx": 0, "cy": 0}',
+    "{",
+    "",
     '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "depth_scale": 0}',
     '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "camera_to_world": [1,2]}',
     '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "camera_to_world": "x"}',
@@ -215,8 +252,10 @@ def test_fuzz_ingest_gives_clear_errors_only(tmp_path):
     src = SAMPLES / "box_bottle"
     depth, color = (src / "depth.png").read_bytes(), (src / "color.png").read_bytes()
     camera = (src / "camera.json").read_text()
-    ply_ok = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
-              "property float z\nend_header\n0 0 1\n0 1 1\n1 1 1\n1 0 1\n")
+    ply_ok = (
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n0 0 1\n0 1 1\n1 1 1\n1 0 1\n"
+    )
     n_cases, n_errors = 0, 0
     for i in range(240):
         d = tmp_path / f"f{i}"
@@ -232,7 +271,9 @@ def test_fuzz_ingest_gives_clear_errors_only(tmp_path):
         elif kind == 2:
             (d / "camera.json").write_text(_CAMERA_MUTATIONS[i % len(_CAMERA_MUTATIONS)])
         else:
-            text = ply_ok.replace("0 1 1", rng.choice(["nan 1 1", "inf 0 0", "0 1", "a b c"]))
+            text = ply_ok.replace(
+                "0 1 1", rng.choice(["nan 1 1", "inf 0 0", "0 1", "a b c"])
+            )
             if rng.random() < 0.3:
                 text = text[: int(rng.integers(10, len(text)))]
             (d / "c.ply").write_text(text)

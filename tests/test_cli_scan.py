@@ -48,8 +48,16 @@ def test_version_and_help_on_every_command():
 @pytest.fixture(scope="module")
 def scan(tmp_path_factory):
     out = tmp_path_factory.mktemp("scan") / "out"
-    res = run("--json", "scan-to-hulls", SAMPLES / "box_bottle", "-o", out, "--no-preview",
-              "--support-up", "0,0,1")
+    res = run(
+        "--json",
+        "scan-to-hulls",
+        SAMPLES / "box_bottle",
+        "-o",
+        out,
+        "--no-preview",
+        "--support-up",
+        "0,0,1",
+    )
     assert res.exit_code == 0, res.stderr
     return out, json.loads(res.stdout)
 
@@ -76,8 +84,15 @@ def test_scan_to_hulls_writes_hulls_for_box_and_bottle(scan):
 
 def test_scan_to_hulls_is_deterministic(scan, tmp_path):
     out, _ = scan
-    res = run("scan-to-hulls", SAMPLES / "box_bottle", "-o", tmp_path, "--no-preview",
-              "--support-up", "0,0,1")
+    res = run(
+        "scan-to-hulls",
+        SAMPLES / "box_bottle",
+        "-o",
+        tmp_path,
+        "--no-preview",
+        "--support-up",
+        "0,0,1",
+    )
     assert res.exit_code == 0
     assert (tmp_path / "hulls.json").read_bytes() == (out / "hulls.json").read_bytes()
 
@@ -95,8 +110,14 @@ def test_stage_commands_chain(tmp_path):
 
 
 def test_real_frame_runs_end_to_end(tmp_path):
-    res = run("--json", "scan-to-hulls", SAMPLES / "pcl_milk_bottles" / "cloud.pcd", "-o",
-              tmp_path, "--no-preview")
+    res = run(
+        "--json",
+        "scan-to-hulls",
+        SAMPLES / "pcl_milk_bottles" / "cloud.pcd",
+        "-o",
+        tmp_path,
+        "--no-preview",
+    )
     assert res.exit_code == 0, res.stderr
     assert json.loads(res.stdout)["objects"] >= 3  # milk carton and bottles
 
@@ -112,51 +133,78 @@ def frame(tmp_path):
 
 def test_missing_depth(frame, tmp_path):
     (frame / "depth.png").unlink()
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "no depth image",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"),
+        1,
+        "no depth image",
+        tmp_path / "o",
+    )
 
 
 def test_truncated_depth(frame, tmp_path):
     data = (frame / "depth.png").read_bytes()
     (frame / "depth.png").write_bytes(data[: len(data) // 3])
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "depth.png",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "depth.png", tmp_path / "o"
+    )
 
 
 def test_8bit_depth_is_wrong_dtype(frame, tmp_path):
     cv2.imwrite(str(frame / "depth.png"), np.full((480, 640), 100, np.uint8))
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "16-bit",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "16-bit", tmp_path / "o"
+    )
 
 
 def test_size_not_matching_intrinsics(frame, tmp_path):
     cv2.imwrite(str(frame / "depth.png"), np.full((240, 320), 1000, np.uint16))
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "320x240",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "320x240", tmp_path / "o"
+    )
 
 
 def test_all_zero_depth(frame, tmp_path):
     cv2.imwrite(str(frame / "depth.png"), np.zeros((480, 640), np.uint16))
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 1, "no valid depth",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"),
+        1,
+        "no valid depth",
+        tmp_path / "o",
+    )
 
 
 def test_malformed_camera_json_is_a_config_error(frame, tmp_path):
     (frame / "camera.json").write_text('{"width": 640, "height": 480, "fx": 525')
-    assert_one_line_error(run("scan-to-hulls", frame, "-o", tmp_path / "o"), 2, "camera.json",
-                          tmp_path / "o")
+    assert_one_line_error(
+        run("scan-to-hulls", frame, "-o", tmp_path / "o"),
+        2,
+        "camera.json",
+        tmp_path / "o",
+    )
 
 
 def test_nan_in_cloud(tmp_path):
     p = tmp_path / "c.ply"
-    p.write_text("ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
-                 "property float z\nend_header\n0 0 1\n0 1 1\nnan 0 1\n1 1 1\n1 0 1\n")
-    assert_one_line_error(run("scan-to-hulls", p, "-o", tmp_path / "o"), 1, "NaN", tmp_path / "o")
+    p.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n0 0 1\n0 1 1\nnan 0 1\n1 1 1\n1 0 1\n"
+    )
+    assert_one_line_error(
+        run("scan-to-hulls", p, "-o", tmp_path / "o"), 1, "NaN", tmp_path / "o"
+    )
 
 
 def test_no_object_left(frame, tmp_path):
-    res = run("scan-to-hulls", frame, "-o", tmp_path / "o", "--workspace-min-m", "3,3,3",
-              "--workspace-max-m", "4,4,4")
+    res = run(
+        "scan-to-hulls",
+        frame,
+        "-o",
+        tmp_path / "o",
+        "--workspace-min-m",
+        "3,3,3",
+        "--workspace-max-m",
+        "4,4,4",
+    )
     assert_one_line_error(res, 1, "left", tmp_path / "o")
 
 

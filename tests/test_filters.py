@@ -99,12 +99,16 @@ def test_ransac_finds_the_table_plane_within_tolerance():
     table = np.c_[xy, z] + rng.normal(0, 0.002, (5000, 3))
     clutter = rng.uniform(-0.5, 0.5, (1500, 3)) + [0, 0, 1.2]
     pts = np.vstack([table, clutter])
-    plane = fit_plane_ransac(pts, 0.008, np.random.default_rng(0), up=np.array([0, 0, 1.0]))
+    plane = fit_plane_ransac(
+        pts, 0.008, np.random.default_rng(0), up=np.array([0, 0, 1.0])
+    )
     assert np.degrees(np.arccos(abs(plane.normal @ n))) < 0.5
     assert plane.d == pytest.approx(d * np.sign(plane.normal @ n), abs=2e-3)
     assert len(set(plane.inliers.tolist()) & set(range(5000))) > 4800
     # same seed, same plane
-    again = fit_plane_ransac(pts, 0.008, np.random.default_rng(0), up=np.array([0, 0, 1.0]))
+    again = fit_plane_ransac(
+        pts, 0.008, np.random.default_rng(0), up=np.array([0, 0, 1.0])
+    )
     assert np.array_equal(plane.inliers, again.inliers)
 
 
@@ -112,8 +116,12 @@ def test_ransac_up_constraint_rejects_walls():
     rng = np.random.default_rng(4)
     wall = np.c_[np.zeros(3000), rng.uniform(0, 1, (3000, 2))]  # x = 0, vertical
     floor = np.c_[rng.uniform(0, 1, (1000, 2)), np.zeros(1000)]
-    plane = fit_plane_ransac(np.vstack([wall, floor]), 0.005, np.random.default_rng(0),
-                             up=np.array([0, 0, 1.0]))
+    plane = fit_plane_ransac(
+        np.vstack([wall, floor]),
+        0.005,
+        np.random.default_rng(0),
+        up=np.array([0, 0, 1.0]),
+    )
     assert abs(plane.normal[2]) > 0.999
 
 
@@ -134,7 +142,9 @@ def synthetic():
 def test_chain_on_the_synthetic_scene_finds_box_and_bottle_only(synthetic):
     scene, r = synthetic
     cloud = cloud_from_depth(r.depth_raw, r.camera, r.color)
-    res = filter_cloud(cloud, FilterConfig(support_up=(0.0, 0.0, 1.0)), np.random.default_rng(0))
+    res = filter_cloud(
+        cloud, FilterConfig(support_up=(0.0, 0.0, 1.0)), np.random.default_rng(0)
+    )
     assert len(res.objects) == 2
     hit = r.hit_id.reshape(-1)
     names = set()
@@ -163,8 +173,10 @@ def test_chain_flying_pixels_would_be_phantoms_without_the_filter(synthetic):
 
     rs = o3d.t.geometry.RaycastingScene()
     for so in scene.objects:
-        rs.add_triangles(o3d.core.Tensor(so.mesh.vertices.astype(np.float32)),
-                         o3d.core.Tensor(so.mesh.faces.astype(np.uint32)))
+        rs.add_triangles(
+            o3d.core.Tensor(so.mesh.vertices.astype(np.float32)),
+            o3d.core.Tensor(so.mesh.faces.astype(np.uint32)),
+        )
     for o in with_f.objects:
         p = cloud.points_world[o].astype(np.float32)
         d = rs.compute_distance(o3d.core.Tensor(p)).numpy()
@@ -176,10 +188,15 @@ def test_unorganised_cloud_path_finds_objects(synthetic):
     scene, r = synthetic
     cloud = cloud_from_depth(r.depth_raw, r.camera)
     c2 = cloud_from_points(
-        (cloud.points_world - cloud.camera.center_world) @ np.eye(3), None,
-        Camera(1, 1, 1.0, 1.0, 0.0, 0.0, camera2world=_translation(cloud.camera.center_world)),
+        (cloud.points_world - cloud.camera.center_world) @ np.eye(3),
+        None,
+        Camera(
+            1, 1, 1.0, 1.0, 0.0, 0.0, camera2world=_translation(cloud.camera.center_world)
+        ),
     )
-    res = filter_cloud(c2, FilterConfig(support_up=(0.0, 0.0, 1.0)), np.random.default_rng(0))
+    res = filter_cloud(
+        c2, FilterConfig(support_up=(0.0, 0.0, 1.0)), np.random.default_rng(0)
+    )
     assert len(res.objects) == 2
 
 

@@ -13,7 +13,12 @@ from kinect2hull.config import IngestConfig
 from kinect2hull.errors import ConfigError, DataError
 from kinect2hull.exchange.camera_json import camera_from_dict, read_camera
 from kinect2hull.exchange.clouds import read_cloud, write_ply
-from kinect2hull.ingest import backproject, cloud_from_depth, depth_to_m, estimate_intrinsics
+from kinect2hull.ingest import (
+    backproject,
+    cloud_from_depth,
+    depth_to_m,
+    estimate_intrinsics,
+)
 from kinect2hull.pipeline import load_frame, resolve_frame
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +32,9 @@ def test_backprojection_matches_hand_computed_pixels():
     raw[2, 3] = 2500  # u=3, v=2, z=2.5 -> x=(3-1.5)*2.5/2=1.875, y=(2-1)*2.5/4=0.625
     pts, pix = backproject(depth_to_m(raw, cam), cam)
     assert pix.tolist() == [0, 11]
-    np.testing.assert_allclose(pts, [[-0.75, -0.25, 1.0], [1.875, 0.625, 2.5]], atol=1e-12)
+    np.testing.assert_allclose(
+        pts, [[-0.75, -0.25, 1.0], [1.875, 0.625, 2.5]], atol=1e-12
+    )
 
 
 def test_world_transform_and_depth_scale_applied_once():
@@ -49,8 +56,11 @@ def test_depth_beyond_truncation_is_invalid():
 
 
 def test_open3d_intrinsic_json_is_column_major():
-    doc = {"width": 640, "height": 480,
-           "intrinsic_matrix": [525.0, 0.0, 0.0, 0.0, 520.0, 0.0, 319.5, 239.5, 1.0]}
+    doc = {
+        "width": 640,
+        "height": 480,
+        "intrinsic_matrix": [525.0, 0.0, 0.0, 0.0, 520.0, 0.0, 319.5, 239.5, 1.0],
+    }
     cam = camera_from_dict(doc)
     assert (cam.fx, cam.fy, cam.cx, cam.cy) == (525.0, 520.0, 319.5, 239.5)
 
@@ -58,14 +68,44 @@ def test_open3d_intrinsic_json_is_column_major():
 @pytest.mark.parametrize(
     "doc, match",
     [
-        ({"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1}, "missing field 'cy'"),
+        (
+            {"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1},
+            "missing field 'cy'",
+        ),
         ({"width": 0, "height": 480, "fx": 1, "fy": 1, "cx": 1, "cy": 1}, "width"),
-        ({"width": 64, "height": 48, "fx": "a", "fy": 1, "cx": 1, "cy": 1}, "'fx' must be a number"),
-        ({"width": 64, "height": 48, "fx": 1, "fy": 1, "cx": 1, "cy": 1, "depth_scale": -1},
-         "depth_scale"),
-        ({"width": 64, "height": 48, "fx": 1, "fy": 1, "cx": 1, "cy": 1,
-          "camera_to_world": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
-         "not a proper rotation"),
+        (
+            {"width": 64, "height": 48, "fx": "a", "fy": 1, "cx": 1, "cy": 1},
+            "'fx' must be a number",
+        ),
+        (
+            {
+                "width": 64,
+                "height": 48,
+                "fx": 1,
+                "fy": 1,
+                "cx": 1,
+                "cy": 1,
+                "depth_scale": -1,
+            },
+            "depth_scale",
+        ),
+        (
+            {
+                "width": 64,
+                "height": 48,
+                "fx": 1,
+                "fy": 1,
+                "cx": 1,
+                "cy": 1,
+                "camera_to_world": [
+                    [2, 0, 0, 0],
+                    [0, 1, 0, 0],
+                    [0, 0, 1, 0],
+                    [0, 0, 0, 1],
+                ],
+            },
+            "not a proper rotation",
+        ),
         ([1, 2], "expected a JSON object"),
     ],
 )
@@ -104,8 +144,13 @@ def _write_pcd(path: Path, grid: np.ndarray, w: int, h: int, binary: bool) -> No
     if binary:
         body = grid.astype("<f4").tobytes()
     else:
-        body = "\n".join(" ".join("nan" if np.isnan(v) else f"{v:.6f}" for v in row)
-                         for row in grid).encode() + b"\n"
+        body = (
+            "\n".join(
+                " ".join("nan" if np.isnan(v) else f"{v:.6f}" for v in row)
+                for row in grid
+            ).encode()
+            + b"\n"
+        )
     path.write_bytes(head.encode() + body)
 
 
@@ -132,17 +177,23 @@ def test_organised_pcd_keeps_grid(tmp_path, binary):
 
 def test_bad_pcd_headers(tmp_path):
     p = tmp_path / "bad.pcd"
-    p.write_bytes(b"VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 2\n"
-                  b"HEIGHT 1\nPOINTS 2\nDATA ascii\n1 2\n3 4\n")
+    p.write_bytes(
+        b"VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nCOUNT 1 1\nWIDTH 2\n"
+        b"HEIGHT 1\nPOINTS 2\nDATA ascii\n1 2\n3 4\n"
+    )
     with pytest.raises(DataError, match="no x y z fields"):
         read_cloud(p)
-    p.write_bytes(b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                  b"WIDTH 3\nHEIGHT 2\nPOINTS 5\nDATA ascii\n")
+    p.write_bytes(
+        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        b"WIDTH 3\nHEIGHT 2\nPOINTS 5\nDATA ascii\n"
+    )
     with pytest.raises(DataError, match="WIDTH\\*HEIGHT"):
         read_cloud(p)
     t = tmp_path / "trunc.pcd"
-    t.write_bytes(b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                  b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA binary\n" + b"\0" * 40)
+    t.write_bytes(
+        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        b"WIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA binary\n" + b"\0" * 40
+    )
     with pytest.raises(DataError, match="trunc|no points|promises"):
         read_cloud(t)
 
@@ -163,7 +214,9 @@ def test_tum_desk_frame_is_metric_and_the_desk_plane_is_08_m_away():
 
 
 def test_pcl_pcd_matches_its_depth_png():
-    a = load_frame(resolve_frame(SAMPLES / "pcl_milk_bottles" / "cloud.pcd"), IngestConfig())
+    a = load_frame(
+        resolve_frame(SAMPLES / "pcl_milk_bottles" / "cloud.pcd"), IngestConfig()
+    )
     b = load_frame(resolve_frame(SAMPLES / "pcl_milk_bottles"), IngestConfig())
     assert a.camera.fx == pytest.approx(525.0, rel=1e-3)
     both = (a.depth_m > 0) & (b.depth_m > 0)
@@ -173,7 +226,9 @@ def test_pcl_pcd_matches_its_depth_png():
 def test_intrinsics_override(tmp_path):
     inp = resolve_frame(SAMPLES / "box_bottle")
     c1 = load_frame(inp, IngestConfig())
-    c2 = load_frame(inp, IngestConfig(intrinsics=(600.0, 600.0, 319.5, 239.5), depth_scale=2000.0))
+    c2 = load_frame(
+        inp, IngestConfig(intrinsics=(600.0, 600.0, 319.5, 239.5), depth_scale=2000.0)
+    )
     assert c2.camera.fx == 600.0 and c2.camera.depth_scale == 2000.0
     assert c2.depth_m.max() == pytest.approx(c1.depth_m.max() / 2)
 

@@ -90,9 +90,16 @@ def _set_seed(ctx: click.Context, _param, value):
 
 def seed_option(f):
     """`--seed N` on a command; same as the group's --seed (the command's wins)."""
-    return click.option("--seed", "_seed", type=int, default=None, expose_value=False,
-                        callback=_set_seed, is_eager=True,
-                        help="Seed for every random step (overrides the global --seed).")(f)
+    return click.option(
+        "--seed",
+        "_seed",
+        type=int,
+        default=None,
+        expose_value=False,
+        callback=_set_seed,
+        is_eager=True,
+        help="Seed for every random step (overrides the global --seed).",
+    )(f)
 
 
 def opts_of(ctx: click.Context) -> Context:
@@ -103,9 +110,15 @@ def opts_of(ctx: click.Context) -> Context:
 
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="kinect2hull")
-@click.option("--json", "as_json", is_flag=True, help="Machine-readable summary on stdout.")
-@click.option("-v", "--verbose", count=True, help="More log output on stderr (-vv for debug).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed for every random step.")
+@click.option(
+    "--json", "as_json", is_flag=True, help="Machine-readable summary on stdout."
+)
+@click.option(
+    "-v", "--verbose", count=True, help="More log output on stderr (-vv for debug)."
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Seed for every random step."
+)
 @click.option("--debug", is_flag=True, help="Show Python tracebacks on errors.")
 @click.pass_context
 def main(ctx: click.Context, as_json: bool, verbose: int, seed: int, debug: bool) -> None:
@@ -123,5 +136,9 @@ def main(ctx: click.Context, as_json: bool, verbose: int, seed: int, debug: bool
 
 
 # Command modules register themselves on `main` when imported. One line per family.
-from . import scan  # noqa: E402,F401
-from . import batch  # noqa: E402,F401
+from . import (
+    batch,  # noqa: E402,F401
+    evaluate,  # noqa: E402,F401
+    export,  # noqa: E402,F401
+    scan,  # noqa: E402,F401
+)

@@ -29,37 +29,69 @@ class _Progress:
         if self.tty:
             w = 30
             fill = int(w * done / max(total, 1))
-            click.echo(f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} frames  "
-                       f"{r.get('frame_id', '')}: {status}\x1b[K", err=True, nl=False)
+            click.echo(
+                f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} frames  "
+                f"{r.get('frame_id', '')}: {status}\x1b[K",
+                err=True,
+                nl=False,
+            )
             if done == total:
                 click.echo("", err=True)
         else:
             extra = f" ({r['error']})" if status == "failed" else ""
-            click.echo(f"{done}/{total} {r.get('frame_id', '')}: {status}{extra}", err=True)
+            click.echo(
+                f"{done}/{total} {r.get('frame_id', '')}: {status}{extra}", err=True
+            )
 
 
 def _table(summary: dict) -> str:
-    lines = [f"{'frame':>20}  {'status':>7}  {'objects':>7}  {'hulls':>5}  {'seconds':>7}"]
+    lines = [
+        f"{'frame':>20}  {'status':>7}  {'objects':>7}  {'hulls':>5}  {'seconds':>7}"
+    ]
     for r in summary["frames"]:
-        lines.append(f"{r['frame_id']:>20}  {r['status']:>7}  {r.get('objects', ''):>7}  "
-                     f"{r.get('hulls', ''):>5}  {r.get('seconds', ''):>7}"
-                     + (f"  {r['error']}" if r.get("error") else ""))
-    lines.append(f"{summary['n_ok']} ok, {summary['n_cached']} cached, {summary['n_failed']} "
-                 f"failed of {summary['n_frames']}; {summary['n_tracks']} object track(s); "
-                 f"{summary['wall_s']:.1f} s")
+        lines.append(
+            f"{r['frame_id']:>20}  {r['status']:>7}  {r.get('objects', ''):>7}  "
+            f"{r.get('hulls', ''):>5}  {r.get('seconds', ''):>7}"
+            + (f"  {r['error']}" if r.get("error") else "")
+        )
+    lines.append(
+        f"{summary['n_ok']} ok, {summary['n_cached']} cached, {summary['n_failed']} "
+        f"failed of {summary['n_frames']}; {summary['n_tracks']} object track(s); "
+        f"{summary['wall_s']:.1f} s"
+    )
     return "\n".join(lines)
 
 
 @main.command("batch")
 @click.argument("input_dir", metavar="INPUT", type=click.Path(path_type=Path))
-@click.option("-o", "--out", "out", type=click.Path(path_type=Path), required=True,
-              help="Output folder: frames/<frame-id>/hulls.json + manifest, summary.json.")
-@click.option("--workers", type=click.IntRange(1, 256), default=BatchConfig.workers,
-              show_default=True, help="Worker processes (local pool or LocalCluster).")
-@click.option("--engine", type=click.Choice(ENGINES), default=BatchConfig.engine,
-              show_default=True, help="Local process pool or Dask.")
-@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
-              help="Dask scheduler of an existing cluster (default: start a LocalCluster).")
+@click.option(
+    "-o",
+    "--out",
+    "out",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="Output folder: frames/<frame-id>/hulls.json + manifest, summary.json.",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 256),
+    default=BatchConfig.workers,
+    show_default=True,
+    help="Worker processes (local pool or LocalCluster).",
+)
+@click.option(
+    "--engine",
+    type=click.Choice(ENGINES),
+    default=BatchConfig.engine,
+    show_default=True,
+    help="Local process pool or Dask.",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="tcp://HOST:PORT",
+    help="Dask scheduler of an existing cluster (default: start a LocalCluster).",
+)
 @click.option("--force", is_flag=True, help="Recompute frames that already have results.")
 @click.option("--fail-fast", is_flag=True, help="Stop at the first failed frame.")
 @config_options(IngestConfig)
@@ -67,7 +99,9 @@ def _table(summary: dict) -> str:
 @config_options(SegmentConfig)
 @seed_option
 @click.pass_context
-def batch_cmd(ctx, input_dir, out, workers, engine, scheduler, force, fail_fast, **kwargs):
+def batch_cmd(
+    ctx, input_dir, out, workers, engine, scheduler, force, fail_fast, **kwargs
+):
     """Convex hulls for every frame of a recorded depth sequence.
 
     INPUT is a folder of frame folders, numbered depth/colour images with one
@@ -79,15 +113,23 @@ def batch_cmd(ctx, input_dir, out, workers, engine, scheduler, force, fail_fast,
     icfg = config_from_options(IngestConfig, IngestConfig(), kwargs)
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
     scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
-    bcfg = BatchConfig(workers=workers, engine=engine, scheduler=scheduler, force=force,
-                       fail_fast=fail_fast)
+    bcfg = BatchConfig(
+        workers=workers,
+        engine=engine,
+        scheduler=scheduler,
+        force=force,
+        fail_fast=fail_fast,
+    )
     opts = opts_of(ctx)
-    summary = run_batch(input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg,
-                        progress=_Progress(quiet=False))
+    summary = run_batch(
+        input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_Progress(quiet=False)
+    )
     click.echo(_table(summary), err=True)
     emit(ctx, summary, f"summary in {out / 'summary.json'}")
     if summary["n_failed"]:
         first = next(r for r in summary["frames"] if r["status"] == "failed")
-        raise DataError(f"{summary['n_failed']} of {summary['n_frames']} frame(s) failed "
-                        f"(first: {first['frame_id']}: {first['error']}); see "
-                        f"{out / 'summary.json'}")
+        raise DataError(
+            f"{summary['n_failed']} of {summary['n_frames']} frame(s) failed "
+            f"(first: {first['frame_id']}: {first['error']}); see "
+            f"{out / 'summary.json'}"
+        )

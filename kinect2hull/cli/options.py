@@ -33,7 +33,9 @@ def field_docs(cls: type) -> dict[str, str]:
     out: dict[str, str] = {}
     for node, nxt in zip(body, body[1:] + [None], strict=True):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            if isinstance(nxt, ast.Expr) and isinstance(getattr(nxt, "value", None), ast.Constant):
+            if isinstance(nxt, ast.Expr) and isinstance(
+                getattr(nxt, "value", None), ast.Constant
+            ):
                 out[node.target.id] = " ".join(str(nxt.value.value).split())
     return out
 
@@ -79,8 +81,12 @@ def config_options(cls: type, skip: tuple[str, ...] = ()):
             help_ = f"{docs.get(fld.name, '')} [default: {default}]"
             dest = f"{cls.__name__}__{fld.name}"
             if tp is bool:
-                f = click.option(f"{opt}/--no-{fld.name.replace('_', '-')}", dest, default=None,
-                                 help=help_)(f)
+                f = click.option(
+                    f"{opt}/--no-{fld.name.replace('_', '-')}",
+                    dest,
+                    default=None,
+                    help=help_,
+                )(f)
             elif typing.get_origin(tp) is tuple:
                 args = typing.get_args(tp)
                 n = None if (len(args) == 2 and args[1] is Ellipsis) else len(args)
@@ -101,7 +107,7 @@ def config_from_options(cls: type, base: Any, kwargs: dict[str, Any]) -> Any:
     for key in [k for k in kwargs if k.startswith(prefix)]:
         val = kwargs.pop(key)
         if val is not None:
-            changes[key[len(prefix):]] = val
+            changes[key[len(prefix) :]] = val
     if not changes:
         return base
     try:

@@ -18,13 +18,21 @@ from .options import config_from_options, config_options
 log = logging.getLogger("kinect2hull")
 
 _path_in = click.Path(path_type=Path)
-_out = click.option("-o", "--out", "out", type=_path_in, required=True,
-                    help="Output folder (created; existing files of the same name are "
-                    "replaced only when the stage succeeds).")
+_out = click.option(
+    "-o",
+    "--out",
+    "out",
+    type=_path_in,
+    required=True,
+    help="Output folder (created; existing files of the same name are "
+    "replaced only when the stage succeeds).",
+)
 
 
 def _frame_options(f):
-    f = click.option("--depth", type=_path_in, help="Depth image (uint16 PNG/TIFF/PGM).")(f)
+    f = click.option("--depth", type=_path_in, help="Depth image (uint16 PNG/TIFF/PGM).")(
+        f
+    )
     f = click.option("--color", type=_path_in, help="Colour image (PNG/JPEG/PPM).")(f)
     f = click.option("--camera", type=_path_in, help="camera.json (ours or Open3D's).")(f)
     f = click.argument("frame", required=False, type=_path_in)(f)
@@ -41,8 +49,13 @@ def _summary_line(s: dict) -> str:
 
 @main.command("synth")
 @_out
-@click.option("--frames", type=click.IntRange(1, 1000), default=1, show_default=True,
-              help="Number of frames; >1 writes frame_000/... with camera jitter.")
+@click.option(
+    "--frames",
+    type=click.IntRange(1, 1000),
+    default=1,
+    show_default=True,
+    help="Number of frames; >1 writes frame_000/... with camera jitter.",
+)
 @config_options(SynthConfig)
 @seed_option
 @click.pass_context
@@ -54,9 +67,13 @@ def synth_cmd(ctx, out: Path, frames: int, **kwargs):
     """
     cfg = config_from_options(SynthConfig, SynthConfig(), kwargs)
     if frames > 1 and cfg.jitter_pos_m == 0 and cfg.jitter_rot_deg == 0:
-        cfg = SynthConfig(**{**cfg.__dict__, "jitter_pos_m": 0.005, "jitter_rot_deg": 0.5})
+        cfg = SynthConfig(
+            **{**cfg.__dict__, "jitter_pos_m": 0.005, "jitter_rot_deg": 0.5}
+        )
     s = pipeline.run_synth(out, cfg, opts_of(ctx).seed, frames)
-    emit(ctx, s, f"wrote {frames} simulated frame(s) of {', '.join(s['objects'])} to {out}")
+    emit(
+        ctx, s, f"wrote {frames} simulated frame(s) of {', '.join(s['objects'])} to {out}"
+    )
 
 
 @main.command("ingest")
@@ -111,8 +128,12 @@ def segment_cmd(ctx, objects, out, preview, **kwargs):
 @main.command("scan-to-hulls")
 @_frame_options
 @_out
-@click.option("--preview/--no-preview", default=True, show_default=True,
-              help="Write preview.png (labels on the depth image and a 3-D view).")
+@click.option(
+    "--preview/--no-preview",
+    default=True,
+    show_default=True,
+    help="Write preview.png (labels on the depth image and a 3-D view).",
+)
 @config_options(IngestConfig)
 @config_options(FilterConfig)
 @config_options(SegmentConfig)
@@ -133,12 +154,16 @@ def scan_to_hulls_cmd(ctx, frame, depth, color, camera, out, preview, **kwargs):
 
 
 def _scan_text(s: dict) -> str:
-    lines = [f"{s['objects']} object(s), {len(s['hulls'])} hull(s) "
-             f"(ingest {s['timings_s']['ingest']:.3f} s, filter {s['timings_s']['filter']:.3f} s, "
-             f"segment {s['timings_s']['segment']:.3f} s)"]
+    lines = [
+        f"{s['objects']} object(s), {len(s['hulls'])} hull(s) "
+        f"(ingest {s['timings_s']['ingest']:.3f} s, filter {s['timings_s']['filter']:.3f} s, "
+        f"segment {s['timings_s']['segment']:.3f} s)"
+    ]
     for h in s["hulls"]:
-        lines.append(f"  {h['id']:>10}  {h['vertices']:3d} vertices  "
-                     f"{h['volume_m3'] * 1e6:9.1f} cm^3  from {h['n_points']} points")
+        lines.append(
+            f"  {h['id']:>10}  {h['vertices']:3d} vertices  "
+            f"{h['volume_m3'] * 1e6:9.1f} cm^3  from {h['n_points']} points"
+        )
     names = ", ".join(Path(p).name for p in s["outputs"])
     lines.append(f"results in {s['out']}/ ({names})")
     return "\n".join(lines)
@@ -146,8 +171,14 @@ def _scan_text(s: dict) -> str:
 
 @main.command("run")
 @click.argument("recipe", type=_path_in)
-@click.option("-o", "--out", "out", type=_path_in, default=None,
-              help="Output folder (default: the recipe's [output] dir).")
+@click.option(
+    "-o",
+    "--out",
+    "out",
+    type=_path_in,
+    default=None,
+    help="Output folder (default: the recipe's [output] dir).",
+)
 @seed_option
 @click.pass_context
 def run_cmd(ctx, recipe: Path, out: Path | None):
@@ -157,11 +188,22 @@ def run_cmd(ctx, recipe: Path, out: Path | None):
 
     r = load_recipe(recipe)
     out_dir = out or r.out_dir
-    inp = pipeline.resolve_frame(r.input.get("frame") or r.input.get("cloud"),
-                                 r.input.get("depth"), r.input.get("color"),
-                                 r.input.get("camera"))
-    s = pipeline.scan_to_hulls(inp, out_dir, r.ingest, r.filter, r.segment,
-                               opts_of(ctx).seed, r.preview, command=f"run {recipe}")
+    inp = pipeline.resolve_frame(
+        r.input.get("frame") or r.input.get("cloud"),
+        r.input.get("depth"),
+        r.input.get("color"),
+        r.input.get("camera"),
+    )
+    s = pipeline.scan_to_hulls(
+        inp,
+        out_dir,
+        r.ingest,
+        r.filter,
+        r.segment,
+        opts_of(ctx).seed,
+        r.preview,
+        command=f"run {recipe}",
+    )
     s["exports"] = []
     for fmt in r.formats:
         s["exports"].append(str(_export(out_dir / "hulls.json", fmt, out_dir)))

@@ -41,7 +41,9 @@ def _load_npz(path: str | Path, kind: str) -> dict[str, np.ndarray]:
         raise DataError(f"{path}: not a readable .npz artifact ({exc})") from None
     got = str(arrays.get("kind", np.array("")))
     if got != kind:
-        raise DataError(f"{path}: expected a {kind} artifact, got {got or 'something else'!r}")
+        raise DataError(
+            f"{path}: expected a {kind} artifact, got {got or 'something else'!r}"
+        )
     return arrays
 
 
@@ -88,7 +90,10 @@ def read_cloud_artifact(path: str | Path) -> Cloud:
 
 
 def write_objects(
-    path: str | Path, cloud: Cloud, objects: list[np.ndarray], support_plane: np.ndarray | None
+    path: str | Path,
+    cloud: Cloud,
+    objects: list[np.ndarray],
+    support_plane: np.ndarray | None,
 ) -> Path:
     """Write filtered objects as objects.npz: the object points with their object label
     and pixel index, the support plane, the camera and the depth image (for the

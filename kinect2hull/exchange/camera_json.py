@@ -48,12 +48,16 @@ def camera_from_dict(d: Any, where: str = "camera.json") -> Camera:
     width, height = num("width"), num("height")
     for key, v in (("width", width), ("height", height)):
         if not np.isfinite(v) or int(v) != v or v <= 0:
-            raise ConfigError(f"{where}: field {key!r} must be a positive integer, got {v!r}")
+            raise ConfigError(
+                f"{where}: field {key!r} must be a positive integer, got {v!r}"
+            )
     c2w = d.get("camera_to_world", np.eye(4).tolist())
     try:
         c2w_arr = np.asarray(c2w, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ConfigError(f"{where}: camera_to_world must be a 4x4 array of numbers") from None
+        raise ConfigError(
+            f"{where}: camera_to_world must be a 4x4 array of numbers"
+        ) from None
     try:
         return Camera(
             width=int(width),

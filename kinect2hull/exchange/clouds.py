@@ -74,18 +74,26 @@ def read_cloud(path: str | Path) -> RawCloud:
                 raise DataError(f"{path}: PCD header lacks {key}")
         fields = [f.lower() for f in head["FIELDS"]]
         if not {"x", "y", "z"} <= set(fields):
-            raise DataError(f"{path}: PCD has no x y z fields (fields: {' '.join(fields)})")
+            raise DataError(
+                f"{path}: PCD has no x y z fields (fields: {' '.join(fields)})"
+            )
         if head["DATA"][0].lower() not in ("ascii", "binary", "binary_compressed"):
             raise DataError(f"{path}: unsupported PCD DATA type {head['DATA'][0]!r}")
         try:
-            w, h, npts = int(head["WIDTH"][0]), int(head["HEIGHT"][0]), int(head["POINTS"][0])
+            w, h, npts = (
+                int(head["WIDTH"][0]),
+                int(head["HEIGHT"][0]),
+                int(head["POINTS"][0]),
+            )
         except (ValueError, IndexError):
             raise DataError(f"{path}: PCD WIDTH/HEIGHT/POINTS are not integers") from None
         if w * h != npts:
             raise DataError(f"{path}: PCD WIDTH*HEIGHT = {w * h} but POINTS = {npts}")
         grid = (h, w) if h > 1 else None
     elif suffix != ".ply":
-        raise DataError(f"{path}: unsupported point cloud format {suffix!r} (use .ply or .pcd)")
+        raise DataError(
+            f"{path}: unsupported point cloud format {suffix!r} (use .ply or .pcd)"
+        )
     o3d = _o3d()
     from .images import _quiet_native_stderr
 
@@ -112,7 +120,9 @@ def read_cloud(path: str | Path) -> RawCloud:
     return RawCloud(points=pts, colors=colors, grid=grid)
 
 
-def write_ply(path: str | Path, points: np.ndarray, colors: np.ndarray | None = None) -> Path:
+def write_ply(
+    path: str | Path, points: np.ndarray, colors: np.ndarray | None = None
+) -> Path:
     """Write (n, 3) points (and optional (n, 3) uint8 colours) as binary PLY, atomically."""
     pts = np.asarray(points, dtype=np.float32)
     n = len(pts)

@@ -65,7 +65,9 @@ def hull_from_dict(d: dict[str, Any], where: str = "hull") -> Hull:
         raise DataError(f"{where}: hull {hid} has too few vertices or planes")
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise DataError(f"{where}: hull {hid} has face indices out of range")
-    return Hull(hid, obj, vertices, faces, planes, centroid, vol, npts, dict(d.get("meta", {})))
+    return Hull(
+        hid, obj, vertices, faces, planes, centroid, vol, npts, dict(d.get("meta", {}))
+    )
 
 
 def hulls_document(hulls: list[Hull], **extra: Any) -> dict[str, Any]:

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import DataError
 from .atomic import write_atomic
 
+
 @contextlib.contextmanager
 def _quiet_native_stderr():
     """Silence libpng/libtiff messages written straight to fd 2 while decoding: the

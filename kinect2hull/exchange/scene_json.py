@@ -37,7 +37,9 @@ class GroundTruthObject:
     params: dict
 
 
-def _obj_dict(name: str, kind: str, pose: np.ndarray, params: dict, vertices, faces) -> dict:
+def _obj_dict(
+    name: str, kind: str, pose: np.ndarray, params: dict, vertices, faces
+) -> dict:
     d = {"name": name, "kind": kind, "pose": np.round(pose, 12).tolist()}
     d.update(params)
     d["mesh"] = {
@@ -59,8 +61,14 @@ def write_scene(path: str | Path, scene: Any, camera2world: np.ndarray) -> Path:
             _obj_dict(o.name, o.kind, o.pose, o.params, o.mesh.vertices, o.mesh.faces)
             for o in scene.objects
         ],
-        "table": _obj_dict(scene.table.name, scene.table.kind, scene.table.pose,
-                           scene.table.params, scene.table.mesh.vertices, scene.table.mesh.faces),
+        "table": _obj_dict(
+            scene.table.name,
+            scene.table.kind,
+            scene.table.pose,
+            scene.table.params,
+            scene.table.mesh.vertices,
+            scene.table.mesh.faces,
+        ),
     }
     return write_json_atomic(path, doc)
 
@@ -84,9 +92,15 @@ def read_scene(path: str | Path) -> tuple[list[GroundTruthObject], dict[str, Any
                     name=str(o["name"]),
                     kind=str(o.get("kind", "mesh")),
                     pose=np.asarray(o.get("pose", np.eye(4)), dtype=np.float64),
-                    vertices=np.asarray(o["mesh"]["vertices"], dtype=np.float64).reshape(-1, 3),
+                    vertices=np.asarray(o["mesh"]["vertices"], dtype=np.float64).reshape(
+                        -1, 3
+                    ),
                     faces=np.asarray(o["mesh"]["faces"], dtype=np.int64).reshape(-1, 3),
-                    params={k: v for k, v in o.items() if k not in ("name", "kind", "pose", "mesh")},
+                    params={
+                        k: v
+                        for k, v in o.items()
+                        if k not in ("name", "kind", "pose", "mesh")
+                    },
                 )
             )
         except (KeyError, TypeError, ValueError) as exc:

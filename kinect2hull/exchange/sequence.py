@@ -20,8 +20,16 @@ from .images import COLOR_NAMES, DEPTH_NAMES
 
 _IMG = (".png", ".tif", ".tiff", ".pgm")
 _COL = (".png", ".jpg", ".jpeg", ".ppm")
-TUM_CAMERA = {"width": 640, "height": 480, "fx": 525.0, "fy": 525.0, "cx": 319.5,
-              "cy": 239.5, "depth_scale": 5000.0, "depth_trunc_m": 4.0}
+TUM_CAMERA = {
+    "width": 640,
+    "height": 480,
+    "fx": 525.0,
+    "fy": 525.0,
+    "cx": 319.5,
+    "cy": 239.5,
+    "depth_scale": 5000.0,
+    "depth_trunc_m": 4.0,
+}
 TUM_MAX_DT_S = 0.02  # colour/depth association tolerance (TUM's associate.py default)
 
 
@@ -43,7 +51,9 @@ def _number(name: str) -> str | None:
 
 def _read_list(path: Path) -> list[tuple[float, str]]:
     out = []
-    for ln, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+    for ln, line in enumerate(
+        path.read_text(encoding="utf-8", errors="replace").splitlines(), 1
+    ):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -51,7 +61,9 @@ def _read_list(path: Path) -> list[tuple[float, str]]:
         try:
             out.append((float(parts[0]), parts[1]))
         except (ValueError, IndexError):
-            raise DataError(f"{path}:{ln}: expected 'timestamp filename', got {line!r}") from None
+            raise DataError(
+                f"{path}:{ln}: expected 'timestamp filename', got {line!r}"
+            ) from None
     return out
 
 
@@ -67,7 +79,9 @@ def _tum(folder: Path) -> list[FrameSpec]:
             if not parts or parts[0].startswith("#"):
                 continue
             if len(parts) < 4:
-                raise DataError(f"{assoc}:{ln}: expected 'rgb_ts rgb_file depth_ts depth_file'")
+                raise DataError(
+                    f"{assoc}:{ln}: expected 'rgb_ts rgb_file depth_ts depth_file'"
+                )
             pairs.append((parts[2], folder / parts[3], folder / parts[1]))
     else:
         depth = _read_list(folder / "depth.txt")
@@ -91,20 +105,29 @@ def discover_frames(folder: str | Path) -> list[FrameSpec]:
     if (folder / "depth.txt").is_file() or any(folder.glob("assoc*.txt")):
         frames = _tum(folder)
     else:
-        subs = [p for p in sorted(folder.iterdir())
-                if p.is_dir() and any((p / n).is_file() for n in DEPTH_NAMES)]
+        subs = [
+            p
+            for p in sorted(folder.iterdir())
+            if p.is_dir() and any((p / n).is_file() for n in DEPTH_NAMES)
+        ]
         if subs:
             frames = []
             for p in subs:
                 col = next((p / n for n in COLOR_NAMES if (p / n).is_file()), None)
                 dep = next(p / n for n in DEPTH_NAMES if (p / n).is_file())
-                cam = p / "camera.json" if (p / "camera.json").is_file() else folder / "camera.json"
+                cam = (
+                    p / "camera.json"
+                    if (p / "camera.json").is_file()
+                    else folder / "camera.json"
+                )
                 frames.append(FrameSpec(p.name, dep, col, cam))
         else:
             frames = _numbered(folder)
     if not frames:
-        raise DataError(f"{folder}: no frames found (expected frame folders, numbered "
-                        "depth/colour images with camera.json, or a TUM depth.txt)")
+        raise DataError(
+            f"{folder}: no frames found (expected frame folders, numbered "
+            "depth/colour images with camera.json, or a TUM depth.txt)"
+        )
     ids = [f.frame_id for f in frames]
     if len(set(ids)) != len(ids):
         raise DataError(f"{folder}: duplicate frame ids")
@@ -118,8 +141,12 @@ def _numbered(folder: Path) -> list[FrameSpec]:
     for d in dirs:
         if not d.is_dir():
             continue
-        files = [p for p in sorted(d.iterdir()) if p.suffix.lower() in _IMG and
-                 (d.name == "depth" or "depth" in p.stem.lower())]
+        files = [
+            p
+            for p in sorted(d.iterdir())
+            if p.suffix.lower() in _IMG
+            and (d.name == "depth" or "depth" in p.stem.lower())
+        ]
         for p in files:
             num = _number(p.stem)
             if num is None:
