@@ -103,7 +103,7 @@ class CylindricalRobot:
     """Maximum velocities (rad/s, m/s, m/s) of (phi, z, r)."""
     a_max: tuple[float, float, float] = (4.0, 3.0, 3.0)
     """Maximum accelerations (rad/s^2, m/s^2, m/s^2) of (phi, z, r)."""
-    a_nominal: tuple[float, float, float] = (3.0, 2.0, 2.0)
+    a_nominal: tuple[float, float, float] = (2.0, 1.5, 1.5)
     """Nominal accelerations the strategy plans with (eq. 28-29), below a_max so the
     plan keeps a reserve for the control error."""
     arm_length_m: float = 1.6
@@ -912,10 +912,12 @@ def plane_strategy(
     pair in time (``z_critical``, see :func:`pair_step`), robot j keeps the maximal
     plane safety distance from the VHR (:func:`plane_zones`) with one of
 
-    * phi* = phi_vhr + phi_vhr_dot dt - zeta_phi delta^0 delta_phi^max (stay on the
+    * phi* = phi_vhr + phi_vhr_dot t_h - zeta_phi delta^0 delta_phi^max (stay on the
       side of the VHR it is on now),
-    * r*   = r_vhr + r_vhr_dot dt - delta^0 delta_r^max (the facing half of arm j stays
-      short of the VHR point).
+    * r*   = r_vhr + r_vhr_dot t_h - delta^0 delta_r^max (the facing half of arm j
+      stays short of the VHR point),
+
+    with t_h the time the held axis needs to stop at nominal deceleration (>= dt).
 
     A plane collision needs both dphi and dr small, so nothing is overwritten when the
     program and the point where the axis would come to rest at nominal deceleration
@@ -958,10 +960,15 @@ def plane_strategy(
         margin_p = (abs(dphi) - zone_p) / max(zone_p, 1e-9)
         margin_r = (dr - zone_r) / max(zone_r, 1e-9)
         axis = 1 if margin_p >= 0.0 and margin_p >= margin_r else 2
+    # The VHR is predicted over the time robot j needs to stop the held axis (at
+    # least one cycle), like eq. 29's first term: a VHR moving towards robot j would
+    # otherwise push the held value back faster than the axis can brake.
     if axis == 1:
-        target = phi_vhr + phid_vhr * dt - zeta_p * zone_p  # phi*
+        t_h = max(dt, abs(qd_j[0]) / a_p)
+        target = phi_vhr + phid_vhr * t_h - zeta_p * zone_p  # phi*
         return phi_j + wrap_angle(target - (phi_j + shift)), w_j[2], 1
-    r_p = r_vhr + rd_vhr * dt - zone_r  # r*
+    t_h = max(dt, abs(qd_j[2]) / a_r)
+    r_p = r_vhr + rd_vhr * t_h - zone_r  # r*
     return w_j[0], (r_p if half > 0 else lj - r_p), 2
 
 
