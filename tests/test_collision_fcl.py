@@ -125,7 +125,7 @@ def test_touching_pairs():
             caps.append([foot + r * n, foot + (r + 0.1) * n])
     pts, caps, r_pts = np.array(pts), np.array(caps), np.array(r_pts)
     for backend, tol in (("gjk", 1e-12), ("fcl", 1e-9)):
-        res = query(hs, caps, r_pts, pts, r_pts, activation_m=0.0, backend=backend)
+        res = query(hs, caps, r_pts, pts, r_pts, activation_m=1e-6, backend=backend)
         k = len(caps)
         own = np.arange(k) // 10  # primitive i touches hull i // 10
         d_caps = res.distance[np.arange(k), own]

@@ -841,12 +841,13 @@ def batch_query(
     every hull (packed vertices hverts, offsets hoff (H+1,); packed planes hplanes,
     offsets hpoff, a hull without planes has none).
 
-    A pair is skipped (status SKIPPED, distance +inf) only when a lower bound on its
-    distance exceeds activation_m: first the larger of the bounding-sphere bound
-    (segment-to-centre distance - radii) and the AABB-gap bound, then GJK's own lower
-    bound v.w/|v| as it iterates; all are <= the true distance, so no pair closer than
-    activation_m is ever skipped. A point core found inside a hull with planes gets
-    its exact depth from the planes instead of EPA.
+    A pair is reported (distance, witnesses, normal) iff its distance is <= activation_m,
+    otherwise it reads status SKIPPED, distance +inf. Work is skipped only when a lower
+    bound on its distance exceeds activation_m: first the larger of the bounding-sphere
+    bound (segment-to-centre distance - radii) and the AABB-gap bound, then GJK's own
+    lower bound v.w/|v| as it iterates; all are <= the true distance, so no pair
+    closer than activation_m is ever skipped. A point core found inside a hull with
+    planes gets its exact depth from the planes instead of EPA.
     """
     P = prims.shape[0]
     H = hoff.shape[0] - 1
@@ -908,6 +909,11 @@ def batch_query(
                 out_status[p, h] = STATUS_SKIPPED
                 continue
             _add_radii(out, r, 0.0)
+            if out[0] > activation_m:
+                # reported iff within activation, whichever bound stopped it
+                out_d[p, h] = np.inf
+                out_status[p, h] = STATUS_SKIPPED
+                continue
             out_d[p, h] = out[0]
             for k in range(3):
                 out_pa[p, h, k] = out[1 + k]

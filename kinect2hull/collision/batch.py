@@ -3,9 +3,11 @@
 Prepare a `HullSet` once per hull update (vertices packed, bounding spheres and AABBs),
 then call `query(hullset, capsules, capsule_radii, points, point_radii, activation_m)`
 each cycle. Rows of the result are the robot primitives (capsules first, then points),
-columns the hulls. A broadphase skips a pair only when a *lower bound* on its distance
-exceeds `activation_m`, so every pair closer than `activation_m` is always evaluated
-exactly (pairs evaluated but farther than `activation_m` keep their exact distance).
+columns the hulls. A pair is reported iff its signed distance is <= `activation_m`;
+farther pairs read +inf with status SKIPPED. The broadphase (bounding spheres, AABBs,
+then GJK's own lower bound) stops work on a pair only when a *lower bound* on its
+distance exceeds `activation_m`, so no pair within `activation_m` is ever missed, and
+the result does not depend on which bound stopped the work (both backends agree).
 """
 
 from __future__ import annotations
@@ -140,7 +142,8 @@ class QueryResult:
     """Signed distances of every (robot primitive, hull) pair (metres, world frame).
 
     Rows: the `n_capsules` capsules first, then the `n_points` points; columns: hulls.
-    distance : (P, H) float64, signed (< 0 overlap); +inf where the pair was skipped.
+    distance : (P, H) float64, signed (< 0 overlap); +inf for pairs farther than
+        activation_m (skipped).
     point_robot, point_hull : (P, H, 3) witness points on the primitive's and the
         hull's surface (closest when separated, deepest when overlapping); NaN if skipped.
     normal : (P, H, 3) unit normals pointing from the hull toward the primitive
@@ -220,9 +223,9 @@ def _check_primitives(
 
 
 def lower_bounds(hullset: HullSet, prims: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(P, H) lower bounds on the distance of segment primitives (P, 2, 3) with radii
-    (P,) to each hull: max(bounding-sphere bound, AABB-gap bound). Same formula as the
-    compiled broadphase."""
+    """(P, H) lower bounds on max(distance, 0) of segment primitives (P, 2, 3) with
+    radii (P,) to each hull: max(bounding-sphere bound, AABB-gap bound). Same formula
+    as the compiled broadphase."""
     p0 = prims[:, 0][:, None, :]
     t = (prims[:, 1] - prims[:, 0])[:, None, :]
     c = hullset.centers[None, :, :]
@@ -317,6 +320,8 @@ def _query_fcl(hullset, prims, radii, act, dist, pr, ph, nrm, status) -> None:
             d, pa, pb, n = core_pair_distance(
                 obj, float(radii[p]), hulls[h], 0.0, request
             )
+            if d > act:
+                continue  # reported iff within activation, as in the compiled path
             dist[p, h] = d
             pr[p, h], ph[p, h], nrm[p, h] = pa, pb, n
             status[p, h] = 0 if d + radii[p] >= 0 else 1
