@@ -104,12 +104,21 @@ def bounded_hull(
     pts = check_points(points, name=f"hull {hull_id} points")
     if max_vertices < 4:
         raise DataError(f"hull {hull_id}: max_vertices must be >= 4, got {max_vertices}")
-    exact = hull_from_points(pts, hull_id, object_index, n_points=n_points, meta=meta)
-    if margin_m <= 0.0 and len(exact.vertices) <= max_vertices:
-        exact.meta["vertex_capped"] = False
-        return exact
-    hv = exact.vertices
-    ch = ConvexHull(hv)
+    if len(pts) < 4:
+        raise DataError(f"hull {hull_id}: needs at least 4 points, got {len(pts)}")
+    try:
+        ch = ConvexHull(pts)
+    except QhullError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "degenerate"
+        raise DataError(
+            f"hull {hull_id}: points are degenerate (flat or collinear): {first}"
+        ) from None
+    hv = pts[ch.vertices]
+    meta = dict(meta or {})
+    npts = int(len(pts) if n_points is None else n_points)
+    if margin_m <= 0.0 and len(hv) <= max_vertices:
+        meta["vertex_capped"] = False
+        return hull_from_points(hv, hull_id, object_index, n_points=npts, meta=meta)
     normals = ch.equations[:, :3]
     areas = _facet_areas(ch)
     # merge coplanar facets (triangles of one flat side) before choosing, summing area
@@ -139,9 +148,7 @@ def bounded_hull(
         planes = np.vstack([planes[:keep], extra])
         verts = polytope_from_planes(planes, interior)
         capped = True
-    out = hull_from_points(
-        verts, hull_id, object_index, n_points=exact.n_points, meta=exact.meta
-    )
+    out = hull_from_points(verts, hull_id, object_index, n_points=npts, meta=meta)
     if len(out.vertices) > max_vertices:  # degenerate vertices split by rounding
         raise DataError(
             f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(out.vertices)})"

@@ -82,11 +82,11 @@ class SegmentConfig:
     """Interior points tested on each sample-pair segment."""
     normal_k: int = 12
     """Neighbours of the local plane fit (smoothed position and normal per point)."""
-    normal_tol_m: float = 0.003
+    normal_tol_m: float = 0.002
     """Constant part of the normal-test tolerance: a segment point farther than this
     plus `normal_tol_sigma` * sigma_z(range) in front of its nearest (smoothed) surface
     point, along that point's outward normal, is outside."""
-    normal_tol_sigma: float = 1.5
+    normal_tol_sigma: float = 1.0
     """Multiple of the Kinect axial noise added to the normal-test tolerance."""
     free_space_tol_m: float = 0.006
     """Constant part of the free-space tolerance: a segment point is in seen free space
@@ -139,6 +139,8 @@ class SegmentConfig:
     """CoACD max_convex_hull per object (-1 = no cap)."""
     coacd_voxel_m: float = 0.005
     """Voxel size of the occupancy grid meshed for CoACD."""
+    coacd_smooth_iterations: int = 10
+    """Taubin smoothing passes on the voxel mesh before CoACD (0 = none)."""
     coacd_timeout_s: float = 300.0
     """Wall-time limit for the CoACD subprocess (all objects of a frame)."""
     min_object_points: int = 10

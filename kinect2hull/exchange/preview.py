@@ -1,0 +1,100 @@
+"""preview.png: the depth image with part labels, and a 3-D view of the cloud and hulls.
+
+Headless (matplotlib Agg). Left panel: depth in grey with each labelled pixel tinted by
+the colour of its hull; right panel: a subsample of the points and the hull faces,
+seen from a fixed oblique angle, axes in metres (world frame). Same colours in both.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..hulls import Hull
+from .atomic import write_atomic
+
+_MAX_POINTS = 6000  # scatter subsample: enough to read shapes, fast to render
+
+
+def _colors(n: int) -> np.ndarray:
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab20"]
+    return np.array([cmap(i % 20) for i in range(max(n, 1))])[:, :3]
+
+
+def write_preview(
+    path: str | Path,
+    depth_m: np.ndarray | None,
+    labels: np.ndarray | None,
+    points: np.ndarray | None,
+    hulls: list[Hull],
+) -> Path:
+    """Write the preview picture atomically; returns `path`.
+
+    depth_m : (h, w) metres (0 = none) or None. labels : (h, w) int index into `hulls`
+    per pixel (-1 = none) or None. points : (n, 3) world points or None.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    cols = _colors(len(hulls))
+    has_img = depth_m is not None
+    fig = plt.figure(figsize=(12 if has_img else 6.5, 5.2), dpi=100)
+    if has_img:
+        ax0 = fig.add_subplot(1, 2, 1)
+        d = np.asarray(depth_m, dtype=np.float64)
+        valid = d > 0
+        lo, hi = np.percentile(d[valid], [2, 98]) if valid.any() else (0.0, 1.0)
+        g = np.clip((d - lo) / max(hi - lo, 1e-9), 0, 1)
+        rgb = np.repeat((1.0 - 0.8 * g)[..., None], 3, axis=2)
+        rgb[~valid] = 0.0
+        if labels is not None:
+            lab = np.asarray(labels)
+            m = lab >= 0
+            rgb[m] = 0.35 * rgb[m] + 0.65 * cols[lab[m] % len(cols)]
+        ax0.imshow(rgb, interpolation="nearest")
+        ax0.set_title(f"depth + labels ({len(hulls)} hulls)")
+        ax0.set_axis_off()
+        ax = fig.add_subplot(1, 2, 2, projection="3d")
+    else:
+        ax = fig.add_subplot(1, 1, 1, projection="3d")
+    allv = [h.vertices for h in hulls]
+    if points is not None and len(points):
+        p = np.asarray(points, dtype=np.float64)
+        if len(p) > _MAX_POINTS:
+            p = p[np.linspace(0, len(p) - 1, _MAX_POINTS).astype(np.int64)]
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=0.3, c="k", alpha=0.4, depthshade=False)
+        allv.append(p)
+    for h, c in zip(hulls, cols, strict=False):
+        tri = h.vertices[h.faces]
+        ax.add_collection3d(
+            Poly3DCollection(
+                tri, facecolor=(*c, 0.35), edgecolor=(*c, 0.9), linewidths=0.3
+            )
+        )
+    if allv:
+        v = np.vstack(allv)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-3)
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(elev=25, azim=-150)
+    ax.set_title("cloud and hulls (world frame)")
+    fig.tight_layout()
+
+    def _save(tmp: Path) -> None:
+        fig.savefig(tmp, format="png")
+
+    try:
+        return write_atomic(path, _save)
+    finally:
+        plt.close(fig)
