@@ -141,4 +141,5 @@ from . import (
     evaluate,  # noqa: E402,F401
     export,  # noqa: E402,F401
     scan,  # noqa: E402,F401
+    twin_arms,  # noqa: E402,F401
 )
