@@ -872,13 +872,14 @@ def z_strategy(
         rule, z_new = "normal", z_normal
     else:
         rule, z_new = "program", z_prog
-    # Design: overwrite the program only when it, or the point where robot j would
-    # come to rest, is worse (nearer the VHR) than the avoidance value ("the original
-    # path is altered ... only if ... necessary to prevent a collision").
+    # Design: overwrite the program only when it is worse (nearer the VHR) than the
+    # avoidance value, or when robot j moves towards the VHR and would come to rest
+    # beyond it ("the original path is altered ... only if ... necessary").
+    approaching = zeta * zd_j > 0.0
     if (
         rule != "program"
         and zeta * (z_prog - z_new) <= 0.0
-        and zeta * (z_stop - z_new) <= 0.0
+        and (not approaching or zeta * (z_stop - z_new) <= 0.0)
     ):
         rule, z_new = "program", z_prog
     return z_new, rule, t_kj, zeta
