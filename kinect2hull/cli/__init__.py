@@ -138,6 +138,7 @@ def main(ctx: click.Context, as_json: bool, verbose: int, seed: int, debug: bool
 # Command modules register themselves on `main` when imported. One line per family.
 from . import (
     batch,  # noqa: E402,F401
+    check,  # noqa: E402,F401
     evaluate,  # noqa: E402,F401
     export,  # noqa: E402,F401
     scan,  # noqa: E402,F401
