@@ -12,6 +12,11 @@ under-estimates the obstacle (unsafe). Methods (a design choice, REFERENCE §2):
   max_thickness_m]. For a body of revolution seen from the side (radius R: width 2R,
   seen depth R) T = R, exactly what the hull needs to reach the far side; for a box
   whose top face is seen, the seen depth is nearly its full depth and T is small.
+  When the points within `flat_top_slab_m` of the part's top span at least
+  `flat_top_fraction` of its width along the view (a flat top seen: box lid, can or mug
+  rim), that top outlines the footprint of an upright part and, for a part dropped to
+  the plane, T is only `min_thickness_m` (not conservative for parts wider below
+  their top at the back, e.g. a frustum: documented limit).
   Parts of an object that rests on the support plane (its lowest point within
   `ground_contact_m`) are also dropped vertically onto it: the space under a seen
   surface of a standing object down to the table is occluded or solid (a bottle neck
@@ -54,6 +59,8 @@ class CompletionParams:
     ground_contact_m: float
     ground_below_m: float
     silhouette_px: float
+    flat_top_slab_m: float = 0.01
+    flat_top_fraction: float = 0.6
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -109,14 +116,15 @@ def complete_points(
     if support_plane is not None:
         n = np.asarray(support_plane[:3], dtype=np.float64)
         h = pts @ n + support_plane[3]
+    shadow = None
     if p.method == "plane" and support_plane is not None:
         # along the ray until the plane: x + s ray with n.(x + s ray) + d = 0
         down = ray @ n
         s = np.where(down < -1e-6, -h / np.minimum(down, -1e-6), p.max_thickness_m)
         s = np.clip(s, 0.0, p.max_thickness_m)
         info["completion_thickness_m"] = float(s.max())
-        return np.vstack([pts, pts + s[:, None] * ray]), info
-    if p.method == "plane":
+        shadow = np.vstack([pts, pts + s[:, None] * ray])
+    elif p.method == "plane":
         info["completion"] = "extrude"  # no support plane: say what was really done
     # one direction per part: the mean viewing ray, made horizontal when the support
     # plane is known. A single direction makes the completion affine in the points, so
@@ -127,6 +135,7 @@ def complete_points(
         flat = mean_dir - (mean_dir @ n) * n
         if np.linalg.norm(flat) > 1e-3:  # else the camera looks straight down
             mean_dir = _unit(flat)
+    allpts = pts
     pts = _hull_vertices(pts)
     up = n if support_plane is not None else np.array([0.0, 0.0, 1.0])
     across = np.cross(up, mean_dir)
@@ -143,9 +152,25 @@ def complete_points(
     # assume the part is at least as deep (along the view) as it is wide, and extrude by
     # what the visible points do not already show of that depth
     t = np.clip(p.depth_factor * width - seen_depth, p.min_thickness_m, p.max_thickness_m)
+    flat_top = False
+    if support_plane is not None and len(allpts):
+        # a flat top seen over most of the width outlines the whole footprint of an
+        # upright part (box, can, mug rim): dropping it to the plane already covers the
+        # hidden side, so only the minimum thickness is added
+        top = h >= h.max() - p.flat_top_slab_m
+        top_depth = float(np.ptp(allpts[top] @ mean_dir))
+        flat_top = top_depth >= p.flat_top_fraction * width
+        base_h = float(h.min()) if base_height_m is None else base_height_m
+        if flat_top and base_h <= p.ground_contact_m:
+            t = p.min_thickness_m
+    info["completion_flat_top"] = bool(flat_top)
     info["completion_thickness_m"] = float(t)
     info["silhouette_growth_m"] = float(g)
     out = np.vstack([pts, pts + t * mean_dir])
+    if shadow is not None:  # "plane": the shadow volume replaces the extrusion
+        out = _hull_vertices(shadow)
+        info["completion_thickness_m"] = float(s.max())
+        info.pop("completion_flat_top", None)
     if g > 0:
         # Minkowski sum with segments: +-g across the view, +g up (the far/top edge)
         out = np.vstack([out, out + g * across, out - g * across])

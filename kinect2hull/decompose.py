@@ -127,7 +127,9 @@ def object_mesh(
     """Watertight mesh (world vertices, faces) of one completed object, plus meta."""
     from .segment import denoise
 
-    pts = denoise(np.asarray(points, dtype=np.float64), config.denoise_k)
+    pts = denoise(
+        np.asarray(points, dtype=np.float64), config.denoise_k, camera.center_world
+    )
     eye = camera.center_world
     z = (pts - eye) @ camera.camera2world[:3, 2]
     pixel_m = float(np.median(z)) / camera.fx
@@ -230,22 +232,23 @@ def run_coacd_guarded(
                     f"coacd: timed out after {timeout_s:.0f} s on object {current} "
                     "(raise coacd_timeout_s or the threshold)"
                 )
-            if not parent.poll(min(left, 0.5)):
-                if not proc.is_alive():
-                    code = proc.exitcode
-                    sig = ""
-                    if code is not None and code < 0:
-                        sig = f" ({signal.Signals(-code).name})"
-                    raise DataError(
-                        f"coacd: crashed{sig} on object {current}'s mesh "
-                        f"(exit code {code}); "
-                        "try --method wcseg or a larger --coacd-threshold"
-                    )
-                continue
-            try:
-                msg = parent.recv()
-            except EOFError:
-                continue
+            msg = None
+            if parent.poll(min(left, 0.5)):
+                try:
+                    msg = parent.recv()
+                except EOFError:  # the child closed its end: it exited or died
+                    proc.join(timeout=5)
+            if msg is None:
+                if proc.is_alive():
+                    continue
+                code = proc.exitcode
+                sig = ""
+                if code is not None and code < 0:
+                    sig = f" ({signal.Signals(-code).name})"
+                raise DataError(
+                    f"coacd: crashed{sig} on object {current}'s mesh "
+                    f"(exit code {code}); try --method wcseg or a larger --coacd-threshold"
+                )
             if msg[0] == "start":
                 current = msg[1]
             elif msg[0] == "parts":

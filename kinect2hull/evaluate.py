@@ -173,15 +173,26 @@ def evaluate_hulls(
 
 
 def evaluate_points(
-    hulls: list[Hull], points: np.ndarray, tol_m: float = INSIDE_TOL_M
+    hulls: list[Hull], points: np.ndarray, margin_m: float = 0.01
 ) -> dict:
-    """Without ground truth: fraction of (n, 3) observed object points in the hulls."""
+    """Without ground truth: fraction of (n, 3) observed object points in the hulls.
+
+    "points_inside" uses the plane tolerance `INSIDE_TOL_M`, "points_inside_margin"
+    `margin_m`. Hulls are built from denoised positions, so raw points up to about
+    3 sigma of sensor noise in front of a surface can fall just outside.
+    """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(pts) == 0:
         raise DataError("evaluation: no points to test")
-    inside = inside_any(hulls, pts, tol_m=tol_m) if hulls else np.zeros(len(pts), bool)
+    inside = np.zeros(len(pts), dtype=bool)
+    near = np.zeros(len(pts), dtype=bool)
+    if hulls:
+        inside = inside_any(hulls, pts, tol_m=INSIDE_TOL_M)
+        near = inside_any(hulls, pts, tol_m=margin_m)
     return {
         "points": int(len(pts)),
         "points_inside": round(float(inside.mean()), 6),
+        "points_inside_margin": round(float(near.mean()), 6),
+        "margin_m": float(margin_m),
         "n_hulls": len(hulls),
     }

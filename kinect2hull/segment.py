@@ -112,8 +112,9 @@ class SegmentConfig:
     """Cap on parts per object for wcseg (-1 = no cap); extra parts merge best-first."""
     completion: str = "extrude"
     """Single-view completion: "extrude", "plane" or "none" (see completion.py)."""
-    completion_depth_factor: float = 1.0
-    """Extrusion thickness = factor * half the visible width of the part."""
+    completion_depth_factor: float = 1.05
+    """Assumed depth of a part along the view = factor * its visible width (1.05: a
+    circle is as deep as wide, plus 5% for the width lost to noise)."""
     min_thickness_m: float = 0.01
     """Lower bound of the extrusion thickness."""
     max_thickness_m: float = 0.3
@@ -123,7 +124,7 @@ class SegmentConfig:
     it and is also dropped vertically onto it."""
     ground_below_m: float = 0.002
     """Dropped parts reach this far below the fitted support plane (its fit error)."""
-    silhouette_px: float = 2.0
+    silhouette_px: float = 1.25
     """Pixels of silhouette assumed lost per side (edge filter, mixed pixels); the
     completion widens each part by this many pixels at its depth."""
     denoise_k: int = 8
@@ -253,20 +254,26 @@ class Decomposition:
         return img.reshape(height, width)
 
 
-def denoise(points: np.ndarray, k: int) -> np.ndarray:
-    """(n, 3) positions averaged over each point's k nearest neighbours (k <= 1: copy).
+def denoise(points: np.ndarray, k: int, eye: np.ndarray | None = None) -> np.ndarray:
+    """(n, 3) positions with their range averaged over the k nearest neighbours.
 
     Hulls of raw points reach out to the largest noise excursion on every face (about
-    3 sigma, 7 mm at 1.2 m), which inflates volume for nothing; averaging over k
-    neighbours divides the noise by about sqrt(k). Corners round off by less than the
-    neighbourhood radius (a few millimetres), which `silhouette_px` growth covers.
+    3 sigma, 7 mm at 1.2 m), which inflates volume for nothing. Kinect noise is axial,
+    so each point keeps its own viewing ray (from `eye`) and only its range is replaced
+    by the mean range of its neighbours: noise drops by about sqrt(k) while silhouettes
+    (the angular extent of the object) stay where they were seen. Without `eye` the
+    positions themselves are averaged. k <= 1: unchanged.
     """
     if k <= 1 or len(points) <= k:
         return points
     from scipy.spatial import cKDTree
 
     _, nb = cKDTree(points).query(points, k=k, workers=1)
-    return points[nb].mean(axis=1)
+    if eye is None:
+        return points[nb].mean(axis=1)
+    d = points - eye
+    r = np.linalg.norm(d, axis=1)
+    return eye + d * (r[nb].mean(axis=1) / np.maximum(r, 1e-12))[:, None]
 
 
 def order_parts(
@@ -412,7 +419,7 @@ def decompose_objects_labeled(
 
             raw = cap_parts(res, config.max_parts)
         lab = order_parts(obj.points_world, raw, plane)
-        hull_pts = denoise(obj.points_world, config.denoise_k)
+        hull_pts = denoise(obj.points_world, config.denoise_k, camera.center_world)
         for k in range(int(lab.max()) + 1):
             sel = lab == k
             r = int(raw[np.argmax(sel)])  # the raw label of part k

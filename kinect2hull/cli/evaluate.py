@@ -104,7 +104,7 @@ def evaluate_cmd(ctx, hulls, scene, points, margin_m, surface_samples, volume_sa
         if truth is not None:
             res.update(evaluate_hulls(hs, truth, np.random.default_rng(seed), cfg))
         if pts is not None:
-            res["observed"] = evaluate_points(hs, pts)
+            res["observed"] = evaluate_points(hs, pts, margin_m)
         res["evaluate_s"] = round(time.perf_counter() - t0, 3)
         results.append(res)
         lines.append(_table(res))
@@ -140,6 +140,7 @@ def _table(r: dict) -> str:
         o = r["observed"]
         out.append(
             f"  observed points inside hulls: {o['points_inside'] * 100:.2f}% "
+            f"(within {o['margin_m']} m: {o['points_inside_margin'] * 100:.2f}%) "
             f"of {o['points']}"
         )
     return "\n".join(out)

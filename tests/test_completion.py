@@ -1,0 +1,109 @@
+"""Single-view completion: the completed hull covers the hidden side of known shapes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+from raycast_scenes import box_mesh, render
+
+from kinect2hull.errors import ConfigError
+from kinect2hull.evaluate import sample_surface
+from kinect2hull.hullops import inside_any
+from kinect2hull.segment import SegmentConfig, decompose_objects
+
+CYL = trimesh.creation.cylinder(radius=0.04, height=0.15, sections=64)
+CYL.apply_translation([0.5, 0.0, 0.075])
+
+
+def _coverage(mesh, hulls, seed=0):
+    s = sample_surface(mesh.vertices, mesh.faces, 20000, np.random.default_rng(seed))
+    return inside_any(hulls, s).mean()
+
+
+@pytest.fixture(scope="module")
+def frames():
+    box = box_mesh((0.12, 0.18, 0.10), (0.45, 0.0), 0.45)
+    return {
+        "cyl": (CYL, render([CYL], noise=True, erode_px=1, seed=1)),
+        "box": (box, render([box], noise=True, erode_px=1, seed=2)),
+    }
+
+
+@pytest.mark.parametrize("name", ["cyl", "box"])
+def test_extrude_covers_hidden_side(frames, name):
+    mesh, fr = frames[name]
+    hulls = decompose_objects(
+        fr.objects,
+        fr.camera,
+        fr.depth_m,
+        fr.support_plane,
+        SegmentConfig(),
+        np.random.default_rng(0),
+    )
+    assert _coverage(mesh, hulls) >= 0.995
+    vol = sum(h.volume_m3 for h in hulls)
+    assert vol <= 1.7 * mesh.volume  # conservative, not wild
+    assert all(h.meta["completion_dropped_to_plane"] for h in hulls)
+
+
+def test_visible_patch_alone_under_covers(frames):
+    mesh, fr = frames["cyl"]
+    cfg = SegmentConfig(completion="none", silhouette_px=0.0, denoise_k=1)
+    hulls = decompose_objects(
+        fr.objects, fr.camera, fr.depth_m, fr.support_plane, cfg, np.random.default_rng(0)
+    )
+    assert _coverage(mesh, hulls) < 0.8  # the back half is missing: unsafe
+    assert hulls[0].meta["completion"] == "none"
+
+
+def test_plane_completion_and_no_support_plane(frames):
+    mesh, fr = frames["cyl"]
+    plane = decompose_objects(
+        fr.objects,
+        fr.camera,
+        fr.depth_m,
+        fr.support_plane,
+        SegmentConfig(completion="plane"),
+        np.random.default_rng(0),
+    )
+    assert plane[0].meta["completion"] == "plane"
+    assert _coverage(mesh, plane) >= 0.99  # the shadow volume holds the cylinder
+    free = decompose_objects(
+        fr.objects,
+        fr.camera,
+        fr.depth_m,
+        None,
+        SegmentConfig(completion="plane"),
+        np.random.default_rng(0),
+    )
+    assert free[0].meta["completion"] == "extrude"  # says what was really done
+    assert free[0].meta["completion_dropped_to_plane"] is False
+
+
+def test_margin_inflates_and_keeps_cap(frames):
+    mesh, fr = frames["box"]
+    base = decompose_objects(
+        fr.objects,
+        fr.camera,
+        fr.depth_m,
+        fr.support_plane,
+        SegmentConfig(),
+        np.random.default_rng(0),
+    )
+    cfg = dataclasses.replace(SegmentConfig(), margin_m=0.02, max_vertices=32)
+    big = decompose_objects(
+        fr.objects, fr.camera, fr.depth_m, fr.support_plane, cfg, np.random.default_rng(0)
+    )
+    assert big[0].meta["margin_m"] == 0.02 and len(big[0].vertices) <= 32
+    assert big[0].contains(base[0].vertices, tol_m=1e-9).all()
+    s = sample_surface(mesh.vertices, mesh.faces, 5000, np.random.default_rng(0))
+    assert np.max(base[0].signed_distance_bound(s)) <= 0.02
+    assert big[0].contains(s).all()
+
+
+def test_bad_completion_method():
+    with pytest.raises(ConfigError, match="completion method"):
+        SegmentConfig(completion="mirror")
