@@ -35,14 +35,17 @@ reconstructed from the surrounding prose, the code says so at that line
 ``math`` module: numpy call overhead (~1 us per call) would dominate a handful of
 scalars (see bench/vhr.py).
 
-Controllers follow ``step(params, state, inputs) -> (outputs, state)`` with frozen
-dataclasses; robot models are immutable data.
+Controllers follow ``step(params, state, inputs) -> (outputs, state)``; robot models
+and parameters are frozen dataclasses. The per-cycle records (PairState, PairInputs,
+PairOutputs) are immutable NamedTuples: building a frozen dataclass of a dozen fields
+costs ~5 us, a tenth of the cycle budget.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 from .errors import ConfigError
 
@@ -297,6 +300,7 @@ CASES = (
     "perp-on-k",  # l_jk: perpendicular from an endpoint of arm j dropped on arm k
     "perp-on-j",  # l_kj, eq. 8: perpendicular from an endpoint of arm k dropped on arm j
     "parallel",  # third axes parallel: VHR rotation along a_kj (seed §2.3)
+    "endpoints",  # hot path (pair_step): an endpoint pair, end/back not told apart
 )
 
 
@@ -541,6 +545,92 @@ def _vhr_core(rj: CylindricalRobot, qj, rk: CylindricalRobot, qk, half_j: int = 
     )  # fmt: skip
 
 
+def _vhr_fast(rj: CylindricalRobot, qj, rk: CylindricalRobot, qk, half_j: int = 0):
+    """The per-cycle VHR: same result as :func:`_vhr_core` without the triangle's
+    diagnostic quantities (eq. 2-6), in about a third of the operations.
+
+    Returns (d_xy, case, px, py, phi_vhr, z_vhr, r_vhr, half_j, dphi, dz, dr). The
+    crossing test is the parametric segment intersection (equivalent to both r* <= 0);
+    the shortest distance the same four endpoint-to-arm distances (eq. 7-10, general
+    case); tests check both paths agree.
+    """
+    phij, zj, rrj = qj
+    phik, zk, rrk = qk
+    ojx, ojy = rj.base_xy_m
+    okx, oky = rk.base_xy_m
+    angj = rj.base_yaw_rad + phij
+    angk = rk.base_yaw_rad + phik
+    ujx, ujy = math.cos(angj), math.sin(angj)
+    ukx, uky = math.cos(angk), math.sin(angk)
+    lj, lk = rj.arm_length_m, rk.arm_length_m
+    bj, bk = rrj - lj, rrk - lk
+    j0x, j0y = ojx + bj * ujx, ojy + bj * ujy  # backpoints
+    k0x, k0y = okx + bk * ukx, oky + bk * uky
+    cross = ujx * uky - ujy * ukx
+    parallel = -PARALLEL_TOL < cross < PARALLEL_TOL
+    wx, wy = k0x - j0x, k0y - j0y
+    crossing = False
+    px = py = 0.0
+    if not parallel:
+        sj = (wx * uky - wy * ukx) / cross  # along arm j from its backpoint, metres
+        tk = (wx * ujy - wy * ujx) / cross
+        if 0.0 <= sj <= lj and 0.0 <= tk <= lk:
+            crossing = True
+            px, py = j0x + sj * ujx, j0y + sj * ujy
+    else:
+        off = wx * ujy - wy * ujx
+        if -PARALLEL_TOL * 2.0 < off < PARALLEL_TOL * 2.0:
+            t0 = wx * ujx + wy * ujy
+            t1 = t0 + lk * (ukx * ujx + uky * ujy)
+            lo, hi = (t0, t1) if t0 <= t1 else (t1, t0)
+            if lo <= lj and hi >= 0.0:
+                crossing = True
+                tm = 0.5 * ((lo if lo > 0.0 else 0.0) + (hi if hi < lj else lj))
+                px, py = j0x + tm * ujx, j0y + tm * ujy
+    if crossing:
+        d_xy, case = 0.0, "crossing"
+    else:
+        # endpoints of arm j (TCP first, as the full core without a triangle) on arm k
+        d_xy = math.inf
+        case = "endpoints"
+        for ex, ey in ((j0x + lj * ujx, j0y + lj * ujy), (j0x, j0y)):
+            t = (ex - k0x) * ukx + (ey - k0y) * uky
+            inner = 0.0 < t < lk
+            t = 0.0 if t < 0.0 else (lk if t > lk else t)
+            fx, fy = k0x + t * ukx, k0y + t * uky
+            d = math.hypot(ex - fx, ey - fy)
+            if d < d_xy:
+                d_xy, px, py = d, fx, fy
+                case = "perp-on-k" if inner else "endpoints"
+        for ex, ey in ((k0x + lk * ukx, k0y + lk * uky), (k0x, k0y)):
+            t = (ex - j0x) * ujx + (ey - j0y) * ujy
+            inner = 0.0 < t < lj
+            t = 0.0 if t < 0.0 else (lj if t > lj else t)
+            d = math.hypot(ex - j0x - t * ujx, ey - j0y - t * ujy)
+            if d < d_xy:
+                d_xy, px, py = d, ex, ey
+                case = "perp-on-j" if inner else "endpoints"
+    vx, vy = px - ojx, py - ojy
+    rho = math.hypot(vx, vy)
+    if (parallel and not crossing) or rho <= TINY_M:
+        bx, by = okx - ojx, oky - ojy
+        phi_vhr = wrap_angle(math.atan2(by, bx) - rj.base_yaw_rad)  # psi_kj
+        if parallel and not crossing:
+            case = "parallel"
+    else:
+        phi_vhr = wrap_angle(math.atan2(vy, vx) - rj.base_yaw_rad)
+    z_vhr = zk + rk.base_z_m - rj.base_z_m
+    if half_j == 0:
+        half_j = 1 if math.cos(phi_vhr - phij) >= 0.0 else -1
+    if half_j > 0:
+        dphi = wrap_angle(phi_vhr - phij)
+        dr = rho - rrj
+    else:
+        dphi = wrap_angle(phi_vhr - phij - math.pi)
+        dr = rho - (lj - rrj)
+    return d_xy, case, px, py, phi_vhr, z_vhr, rho, half_j, dphi, z_vhr - zj, dr
+
+
 def _pair_case(end_j: str, end_k: str) -> str:
     if end_j == end_k:
         return "end-end" if end_j == "end" else "back-back"
@@ -682,6 +772,11 @@ def safety_distances(
     function is continuous at both ends (identical to the seed's delta^0 delta^max * A B
     when delta^min = 0).
     """
+    return SafetyDistances(*_safety(robot_j, dphi, dz, dr, rho, d_xy, params))
+
+
+def _safety(robot_j, dphi, dz, dr, rho, d_xy, params):
+    """Hot path of :func:`safety_distances`: (d_phi, d_z, d_r, delta_phi^max angle)."""
     sp_m, sz_m, sr_m = robot_j.safety_max
     mp_m, mz_m, mr_m = robot_j.safety_min
     d0, dp = params.delta_0, params.delta_prime
@@ -696,7 +791,7 @@ def safety_distances(
         d_z = max(d_z, d0 * math.sqrt(sz_m * sz_m - d_xy * d_xy))
     d_phi = mp + (d0 * sp - mp) * ramp_a * ramp_b  # eq. 22
     d_r = mr_m + (d0 * sr_m - mr_m) * ramp_a * ramp_c  # eq. 24
-    return SafetyDistances(phi_rad=d_phi, z_m=d_z, r_m=d_r, phi_max_rad=sp)
+    return d_phi, d_z, d_r, sp
 
 
 # --------------------------------------------------------------------------------------
@@ -707,8 +802,7 @@ def safety_distances(
 Z_RULES = ("max", "keep", "normal", "program")
 
 
-@dataclass(frozen=True)
-class PairState:
+class PairState(NamedTuple):
     """What the pair controller remembers from t_{n-1} (the seed's "strategy used at
     the previous time")."""
 
@@ -722,8 +816,7 @@ class PairState:
     """Plane axis held by the phi/r strategy at t_{n-1}: 0 none, 1 phi, 2 r."""
 
 
-@dataclass(frozen=True)
-class PairInputs:
+class PairInputs(NamedTuple):
     """Measured states of robots j and k and robot j's programmed desired values."""
 
     q_j: tuple[float, float, float]
@@ -738,8 +831,7 @@ class PairInputs:
     """Robot j's desired vector w_j(t_n) from the path interpolation."""
 
 
-@dataclass(frozen=True)
-class PairOutputs:
+class PairOutputs(NamedTuple):
     """Result of one avoidance cycle of robot j against robot k."""
 
     w_kj: tuple[float, float, float]
@@ -896,7 +988,7 @@ def plane_zones(
 
 def plane_strategy(
     robot_j: CylindricalRobot,
-    geom_row: tuple,
+    vhr_now: tuple[float, float, int, float, float],
     phid_vhr: float,
     rd_vhr: float,
     q_j: tuple[float, float, float],
@@ -933,8 +1025,7 @@ def plane_strategy(
     if not z_critical:
         return w_j[0], w_j[2], 0
     dt = params.dt_s
-    phi_vhr, r_vhr, half = geom_row[21], geom_row[23], geom_row[25]
-    dphi, dr = geom_row[26], geom_row[28]
+    phi_vhr, r_vhr, half, dphi, dr = vhr_now
     phi_j, r_j = q_j[0], q_j[2]
     lj = robot_j.arm_length_m
     zone_p, zone_r = plane_zones(robot_j, r_vhr, params)
@@ -1000,25 +1091,26 @@ def pair_step(
     """
     dt = params.dt_s
     qj, qdj, qk, qdk = inputs.q_j, inputs.qd_j, inputs.q_k, inputs.qd_k
-    g = _vhr_core(robot_j, qj, robot_k, qk)
+    g = _vhr_fast(robot_j, qj, robot_k, qk)
     qj1 = (qj[0] + qdj[0] * dt, qj[1] + qdj[1] * dt, qj[2] + qdj[2] * dt)
     qk1 = (qk[0] + qdk[0] * dt, qk[1] + qdk[1] * dt, qk[2] + qdk[2] * dt)
-    g1 = _vhr_core(robot_j, qj1, robot_k, qk1, half_j=g[25])
-    phi_vhr, z_vhr, r_vhr = g[21], g[22], g[23]
-    dphi, dz, dr = g[26], g[27], g[28]
-    phid_vhr = wrap_angle(g1[21] - phi_vhr) / dt
+    g1 = _vhr_fast(robot_j, qj1, robot_k, qk1, half_j=g[7])
+    d_xy, case = g[0], g[1]
+    phi_vhr, z_vhr, r_vhr, half = g[4], g[5], g[6], g[7]
+    dphi, dz, dr = g[8], g[9], g[10]
+    phid_vhr = wrap_angle(g1[4] - phi_vhr) / dt
     zd_vhr = qdk[1]
-    rd_vhr = (g1[23] - r_vhr) / dt
-    dphi_rate = wrap_angle(g1[26] - dphi) / dt
-    dr_rate = (g1[28] - dr) / dt
+    rd_vhr = (g1[6] - r_vhr) / dt
+    dphi_rate = wrap_angle(g1[8] - dphi) / dt
+    dr_rate = (g1[10] - dr) / dt
     vmax = robot_j.v_max
     # eq. 15-18: danger-of-collision vector T
     t_phi = danger_time(dphi, dphi_rate, vmax[0])
     t_z = danger_time(dz, zd_vhr - qdj[1], vmax[1])
     t_r = 0.0 if dr <= 0.0 else danger_time(dr, dr_rate, vmax[2])  # past the VHR: met
-    safety = safety_distances(robot_j, dphi, dz, dr, r_vhr, g[18], params)
+    s_phi, s_z, s_r, s_pmax = _safety(robot_j, dphi, dz, dr, r_vhr, d_xy, params)
     z_new, rule, t_kj, _zeta = z_strategy(
-        robot_j, params, state, qj[1], qdj[1], z_vhr, zd_vhr, t_phi, t_r, safety.z_m,
+        robot_j, params, state, qj[1], qdj[1], z_vhr, zd_vhr, t_phi, t_r, s_z,
         inputs.w_j[1], tie_sign,
     )  # fmt: skip
     lim = robot_j.limits
@@ -1035,7 +1127,7 @@ def pair_step(
         sep = abs(dz)
         closing = -dzd if dz > 0.0 else dzd
         sep_stop = sep - closing * closing / (2.0 * a_z) if closing > 0.0 else sep
-        zone_p, zone_r = plane_zones(robot_j, r_vhr, params)
+        zone_p, zone_r = params.delta_0 * s_pmax, params.delta_0 * robot_j.safety_max[2]
         sgn = 1.0 if dphi >= 0.0 else -1.0
         an = robot_j.a_nominal
         # the plane must act when the later of its two axes must start braking
@@ -1048,8 +1140,9 @@ def pair_step(
             tau <= t_kj + dt or (z_cl != z_new and rule != "program")
         )
         phi_new, r_new, axis = plane_strategy(
-            robot_j, g, phid_vhr, rd_vhr, qj, qdj, w, z_critical, params, state.held_axis
-        )
+            robot_j, (phi_vhr, r_vhr, half, dphi, dr), phid_vhr, rd_vhr, qj, qdj, w,
+            z_critical, params, state.held_axis,
+        )  # fmt: skip
         held = axis != 0
         phi_new = clamp_limits(phi_new, *lim[0])
         r_new = clamp_limits(r_new, *lim[2])
@@ -1061,10 +1154,10 @@ def pair_step(
         plane_hold=held,
         state_vhr=(phi_vhr, z_vhr, r_vhr, phid_vhr, zd_vhr, rd_vhr),
         danger=(t_phi, t_z, t_r),
-        safety=(safety.phi_rad, safety.z_m, safety.r_m),
+        safety=(s_phi, s_z, s_r),
         delta=(dphi, dz, dr),
-        d_xy_m=g[18],
-        case=g[19],
+        d_xy_m=d_xy,
+        case=case,
         t_secure_s=t_kj,
     )
     return out, PairState(t_phi_s=t_phi, t_r_s=t_r, rule=rule, held_axis=axis)

@@ -388,3 +388,23 @@ def test_axis_step_limits_velocity_and_acceleration():
         vs.append(qd)
     assert q == pytest.approx(1.0, abs=1e-3) and abs(qd) < 1e-2
     assert max(vs) == pytest.approx(1.0)
+
+
+def test_hot_path_matches_the_seed_construction():
+    # pair_step uses _vhr_fast; vhr_geometry the full construction with the triangle
+    rng = np.random.default_rng(3)
+    rj, rk = pair()
+    for _ in range(500):
+        qj = (rng.uniform(-3, 3), rng.uniform(0.2, 1.8), rng.uniform(0.4, 1.4))
+        qk = (rng.uniform(-3, 3), rng.uniform(0.2, 1.8), rng.uniform(0.4, 1.4))
+        g = vhr.vhr_geometry(rj, qj, rk, qk)
+        d_xy, case, px, py, phi_v, z_v, r_v, half, dphi, dz, dr = vhr._vhr_fast(
+            rj, qj, rk, qk
+        )
+        assert d_xy == pytest.approx(g.d_xy_m, abs=1e-12)
+        assert (case == "crossing") == g.crossing
+        assert (px, py) == pytest.approx(g.point_k_xy_m, abs=1e-9)
+        assert math.cos(phi_v - g.phi_vhr_rad) == pytest.approx(1.0)
+        assert (z_v, r_v, half) == pytest.approx((g.z_vhr_m, g.r_vhr_m, g.half_j))
+        assert (dz, dr) == pytest.approx((g.dz_m, g.dr_m))
+        assert math.cos(dphi - g.dphi_rad) == pytest.approx(1.0)
