@@ -247,7 +247,8 @@ def run_coacd_guarded(
                     sig = f" ({signal.Signals(-code).name})"
                 raise DataError(
                     f"coacd: crashed{sig} on object {current}'s mesh "
-                    f"(exit code {code}); try --method wcseg or a larger --coacd-threshold"
+                    f"(exit code {code}); try --method wcseg or a larger "
+                    "--coacd-threshold"
                 )
             if msg[0] == "start":
                 current = msg[1]

@@ -93,7 +93,10 @@ def test_glb_and_json_round_trip(tmp_path, hulls):
     j = write_hull_file(tmp_path / "h.json", hulls, "json", method="wcseg")[0]
     back, doc = read_hulls(j)
     assert doc["method"] == "wcseg" and [h.id for h in back] == [h.id for h in hulls]
-    assert all(np.allclose(a.planes, b.planes, atol=1e-9) for a, b in zip(back, hulls))
+    assert all(
+        np.allclose(a.planes, b.planes, atol=1e-9)
+        for a, b in zip(back, hulls, strict=True)
+    )
 
 
 def test_load_hulls_api_file_and_folder(tmp_path, hulls):
