@@ -144,3 +144,4 @@ from . import (
     scan,  # noqa: E402,F401
     twin_arms,  # noqa: E402,F401
 )
+from . import replay  # noqa: E402,F401

@@ -57,7 +57,7 @@ class LimitationConfig:
     """Joint limits gathered within margin + this (rad): > one period at the fastest
     joint (0.84 rad/s · 0.01 s) with a wide safety factor."""
     singularity_min: tuple[tuple[str, float], ...] = (
-        ("wrist", 0.10),
+        ("wrist", 0.05),
         ("elbow", 0.05),
         ("shoulder", 0.03),
     )

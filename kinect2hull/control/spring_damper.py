@@ -10,7 +10,7 @@ velocities are still kept within their limits by uniform scaling.
 
 The default tuning is a conventional one, not a strawman: ζ = (B + c) / (2 √(k M))
 ≈ 0.7 for one contact, static stiffness k / B = 25 s⁻¹ (1 mm of extra approach per
-2.5 cm/s of pushing), d_s 1 cm beyond the sliding filter's clearance.
+2.5 cm/s of pushing), d_s 2 cm beyond the sliding filter's clearance.
 """
 
 from __future__ import annotations
@@ -39,8 +39,10 @@ class SpringDamperConfig:
 
     limits: LimitationConfig = field(default_factory=LimitationConfig)
     """Δt, L, DLS and the gathering machinery shared with the sliding filter."""
-    safety_distance_m: float = 0.03
-    """d_s: the spring acts below this distance (metres)."""
+    safety_distance_m: float = 0.04
+    """d_s: the spring acts below this distance (metres): the sliding filter's 2 cm
+    clearance + 2 cm, so that on open faces it keeps at least that clearance (it
+    still comes to ~1.5 cm where box, bottle and table squeeze the hand)."""
     stiffness_n_m: float = 500.0
     """k (N/m)."""
     damping_n_s_m: float = 11.0

@@ -184,7 +184,7 @@ def solve_ik(
     q0: np.ndarray,
     iterations: int = 300,
 ) -> tuple[np.ndarray, float]:
-    """Damped least-squares IK of the tool pose; returns (q, residual in m + rad)."""  # fmt: skip
+    """Damped least-squares IK of the tool pose; returns (q, residual m + rad)."""
     q = np.array(q0, dtype=np.float64)
     err = np.inf
     for _ in range(iterations):
@@ -299,7 +299,6 @@ def build_script(
     q_start = None
     for k, (name, poly, z) in enumerate(contours):
         aim = inset_polygon(poly, op.aim_inset_m)
-        c = poly.mean(axis=0)
         start_xy = _start_xy(poly, op)
         start = np.r_[start_xy, max(z, op.contour_height_min_m) + 0.03]
         above = np.r_[start_xy, z_safe]
@@ -483,8 +482,8 @@ def run(
     op = cfg.operator
     budget = sum(p.nominal_s * op.timeout_factor for p in script.phases)
     t_max = budget if max_time_s is None else min(budget, max_time_s)
-    rec: dict[str, list] = {k: [] for k in (
-        "t", "q", "ee", "cmd", "exe", "mh", "ma", "lm", "na", "ph", "sg", "cn")}  # fmt: skip
+    keys = ("t", "q", "ee", "cmd", "exe", "mh", "ma", "lm", "na", "ph", "sg", "cn")
+    rec: dict[str, list] = {k: [] for k in keys}
     phases: list[PhaseResult] = []
     prog = _Progress()
     active_counts: dict[str, int] = {}
@@ -523,8 +522,8 @@ def run(
         t = round((n_steps + 1) * dt, 9)
         n_steps += 1
     while prog.index < len(script.phases):  # phases never started (time budget)
-        phases.append(PhaseResult(script.phases[prog.index].name,
-                                  script.phases[prog.index].kind, False, t, t))  # fmt: skip
+        left = script.phases[prog.index]
+        phases.append(PhaseResult(left.name, left.kind, False, t, t))
         prog = _Progress(index=prog.index + 1, t_start=t)
     n = model.n_joints
     return Run(
