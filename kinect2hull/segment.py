@@ -72,13 +72,13 @@ class SegmentConfig:
     tau: float = 0.95
     """Weak-convexity threshold: parts merge while their union's convexity rank (and
     the cross rank between them) stays >= tau. 1 = strictly convex."""
-    n_samples: int = 128
+    n_samples: int = 100
     """Most points sampled per object (farthest-point) for the line-of-sight graph."""
     min_samples: int = 24
     """Fewest samples per object; objects that give fewer are one part."""
     points_per_sample: int = 12
     """Object points per sample below `n_samples` (small clutter gets fewer samples)."""
-    n_segment_samples: int = 6
+    n_segment_samples: int = 5
     """Interior points tested on each sample-pair segment."""
     normal_k: int = 12
     """Neighbours of the local plane fit (smoothed position and normal per point)."""
@@ -106,7 +106,7 @@ class SegmentConfig:
     """Spectral over-segmentation size before merging (the final count is found)."""
     min_part_fraction: float = 0.05
     """Parts with fewer samples than this fraction join the part they see best."""
-    max_surface_points: int = 1500
+    max_surface_points: int = 1000
     """Points per object used as the surface for the normal test (random subset)."""
     max_parts: int = -1
     """Cap on parts per object for wcseg (-1 = no cap); extra parts merge best-first."""
