@@ -92,3 +92,13 @@ def test_random_matrix_without_vhr_collides(matrix):
     assert s["n_below_safety"] >= 4
     assert s["n_capsule_contact"] >= 1
     assert s["min_distance_m"] < 0.1
+
+
+def test_three_robots_pairwise_keep_the_safety_distance():
+    sc = ta.three_robot_scenario()
+    tv, tn = ta.simulate(sc), ta.simulate(sc, use_vhr=False)
+    assert tn.distance_m.min() < 0.05  # the three arms meet in the centre
+    assert tv.distance_m.min() >= sc.safety_distance_m
+    assert all(
+        math.isfinite(ta.arrival_time_s(tv, j, p.goal)) for j, p in enumerate(sc.programs)
+    )

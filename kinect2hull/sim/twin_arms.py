@@ -117,6 +117,35 @@ def paper_scenario(duration_s: float = 4.0) -> Scenario:
     )
 
 
+def three_robot_scenario() -> Scenario:
+    """Pairwise avoidance with more than two robots (seed §1, fig. 1): three robots on
+    a circle of radius 1.1 m, every arm sweeping 120 deg through the centre, z
+    0.6 -> 1.4, 1.4 -> 0.6 and 1.0 -> 1.0 m, starts 0.2 s apart; all three avoid."""
+    robots, progs = [], []
+    z_moves = ((0.6, 1.4), (1.4, 0.6), (1.0, 1.0))
+    a60 = math.radians(60.0)
+    for i, (z0, z1) in enumerate(z_moves):
+        ang = 2.0 * math.pi * i / 3.0
+        robots.append(
+            CylindricalRobot(
+                name=f"robot{i + 1}",
+                base_xy_m=(1.1 * math.cos(ang), 1.1 * math.sin(ang)),
+                base_yaw_rad=ang + math.pi,
+            )
+        )
+        progs.append(
+            Program(start=(a60, z0, 1.2), goal=(-a60, z1, 1.2), t_start_s=0.2 * i,
+                    duration_s=2.2)
+        )  # fmt: skip
+    return Scenario(
+        name="three",
+        robots=tuple(robots),
+        programs=tuple(progs),
+        avoiding=(True, True, True),
+        duration_s=6.0,
+    )
+
+
 def random_scenario(seed: int, index: int = 0, both_avoid: bool = True) -> Scenario:
     """A seeded random pair of programmed paths that make the arms meet.
 
@@ -186,15 +215,33 @@ class Trajectory:
     w_cmd: np.ndarray
     """(n, R, 3) desired vector sent to the axes (eq. 34 when modified)."""
     distance_m: np.ndarray
-    """(n,) exact 3-D distance between the wire models (robot 0 vs robot 1)."""
+    """(n,) exact 3-D distance between the wire models (closest pair of robots)."""
     d_xy_m: np.ndarray
-    """(n,) the same projected on the (x, y) plane."""
+    """(n,) the same pair's distance projected on the (x, y) plane."""
     rule: np.ndarray
     """(n, R) int, z rule of eq. 32 (RULE_CODES) for robot j against the other; -1."""
     plane_hold: np.ndarray
     """(n, R) bool, the phi/r strategy overrode the program."""
     tcp_xy_m: np.ndarray
     """(n, R, 2) TCP position, world (x, y)."""
+
+
+def _closest_pair(robots, q) -> tuple[float, float]:
+    """(3-D, (x, y)) distance of the closest pair of wire models (the pair nearest in
+    3-D; for two robots simply their distance)."""
+    segs = [vhr.arm_segment_world(r, qq) for r, qq in zip(robots, q, strict=True)]
+    best = (math.inf, math.inf)
+    for a in range(len(segs)):
+        for b in range(a + 1, len(segs)):
+            (a0, a1), (b0, b1) = segs[a], segs[b]
+            d = vhr.segment_distance_3d(a0, a1, b0, b1)[0]
+            if d < best[0]:
+                dxy = vhr.segment_distance_3d(
+                    (a0[0], a0[1], 0.0), (a1[0], a1[1], 0.0),
+                    (b0[0], b0[1], 0.0), (b1[0], b1[1], 0.0),
+                )[0]  # fmt: skip
+                best = (d, dxy)
+    return best
 
 
 def simulate(scenario: Scenario, use_vhr: bool = True) -> Trajectory:
@@ -234,17 +281,7 @@ def simulate(scenario: Scenario, use_vhr: bool = True) -> Trajectory:
         out_qd[i] = qd
         out_wp[i] = w
         out_wc[i] = cmd
-        out_d[i] = vhr.arm_distance(robots[0], q[0], robots[1], q[1])
-        (a0, a1), (b0, b1) = (
-            vhr.arm_segment_world(robots[0], q[0]),
-            vhr.arm_segment_world(robots[1], q[1]),
-        )
-        out_dxy[i] = vhr.segment_distance_3d(
-            (a0[0], a0[1], 0.0),
-            (a1[0], a1[1], 0.0),
-            (b0[0], b0[1], 0.0),
-            (b1[0], b1[1], 0.0),
-        )[0]
+        out_d[i], out_dxy[i] = _closest_pair(robots, q)
         for j in range(nrob):
             out_tcp[i, j] = vhr.arm_segment_world(robots[j], q[j])[1][:2]
             o = outs.get((j, 1 - j)) if nrob == 2 else None
