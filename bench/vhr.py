@@ -41,20 +41,26 @@ def _states():
     return out
 
 
-def _median_us(fn, args_list, reps: int) -> float:
+def _median_us(fn, args_list, reps: int, batches: int = 5) -> float:
+    """Median over the states of the per-call time, each state's time the fastest of
+    `batches` batches of `reps` calls (preemption by other processes on a shared
+    machine only ever adds time, so the fastest batch is the best estimate)."""
     per = []
     for args in args_list:
-        t0 = time.perf_counter_ns()
-        for _ in range(reps):
-            fn(*args)
-        per.append((time.perf_counter_ns() - t0) / reps / 1e3)
+        best = math.inf
+        for _ in range(batches):
+            t0 = time.perf_counter_ns()
+            for _ in range(reps):
+                fn(*args)
+            best = min(best, (time.perf_counter_ns() - t0) / reps / 1e3)
+        per.append(best)
     return statistics.median(per)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON only")
-    ap.add_argument("--reps", type=int, default=200, help="calls per sampled state")
+    ap.add_argument("--reps", type=int, default=50, help="calls per batch and state")
     args = ap.parse_args()
     states = _states()
     params = vhr.VhrParams()
@@ -96,7 +102,9 @@ def main() -> None:
         "vhr_geometry_median_us": round(geom, 2),
         "fcl_capsule_distance_median_us": round(fcl_us, 2),
         "states": len(states),
-        "reps_per_state": args.reps,
+        "reps_per_batch": args.reps,
+        "batches_per_state": 5,
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "python": platform.python_version(),
         "machine": platform.machine(),
     }

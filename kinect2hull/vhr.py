@@ -35,17 +35,14 @@ reconstructed from the surrounding prose, the code says so at that line
 ``math`` module: numpy call overhead (~1 us per call) would dominate a handful of
 scalars (see bench/vhr.py).
 
-Controllers follow ``step(params, state, inputs) -> (outputs, state)``; robot models
-and parameters are frozen dataclasses. The per-cycle records (PairState, PairInputs,
-PairOutputs) are immutable NamedTuples: measured with bench/vhr.py, frozen dataclasses
-for them made one cycle 74 us instead of 33 us (target 50 us).
+Controllers follow ``step(params, state, inputs) -> (outputs, state)`` with frozen
+dataclasses; robot models are immutable data.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
 
 from .errors import ConfigError
 
@@ -802,7 +799,8 @@ def _safety(robot_j, dphi, dz, dr, rho, d_xy, params):
 Z_RULES = ("max", "keep", "normal", "program")
 
 
-class PairState(NamedTuple):
+@dataclass(frozen=True)
+class PairState:
     """What the pair controller remembers from t_{n-1} (the seed's "strategy used at
     the previous time")."""
 
@@ -816,7 +814,8 @@ class PairState(NamedTuple):
     """Plane axis held by the phi/r strategy at t_{n-1}: 0 none, 1 phi, 2 r."""
 
 
-class PairInputs(NamedTuple):
+@dataclass(frozen=True)
+class PairInputs:
     """Measured states of robots j and k and robot j's programmed desired values."""
 
     q_j: tuple[float, float, float]
@@ -831,7 +830,8 @@ class PairInputs(NamedTuple):
     """Robot j's desired vector w_j(t_n) from the path interpolation."""
 
 
-class PairOutputs(NamedTuple):
+@dataclass(frozen=True)
+class PairOutputs:
     """Result of one avoidance cycle of robot j against robot k."""
 
     w_kj: tuple[float, float, float]
