@@ -62,6 +62,13 @@ def _cp(dst, i, src, j):
 
 
 @njit(cache=True, inline="always")
+def _cpo(dst, i, off, src, j):
+    dst[i, off] = src[j, 0]
+    dst[i, off + 1] = src[j, 1]
+    dst[i, off + 2] = src[j, 2]
+
+
+@njit(cache=True, inline="always")
 def _s1d(W, i, j, lam):
     """Closest point of segment W[i]W[j] to the origin; writes lam, returns the mask."""
     tx = W[j, 0] - W[i, 0]
@@ -270,23 +277,25 @@ def _s3d(W, lam, scr):
     return best_mask
 
 
-@njit(cache=True)
-def _gjk(A, B, max_iter, W, SA, SB, IA, IB, lam, scr, stop_lb):
+@njit(cache=True, inline="always")
+def _gjk(A, B, max_iter, W, lam, scr, stop_lb):
     """GJK on cores A (na, 3), B (nb, 3). Returns (status, n_simplex, iterations).
 
-    On return the simplex (W = SA - SB, indices IA/IB) holds n_simplex points with
+    Workspace W (4, 12): per simplex point, columns 0-2 the Minkowski point w = a - b,
+    3-5 a, 6-8 b, 10-11 the vertex indices of a and b (as floats, exact).
+    On return the simplex holds n_simplex points with
     barycentric weights lam; status OVERLAP means the origin lies in (or within
     rounding of) the simplex, so the cores intersect or touch. Status SKIPPED: the
     lower bound v.w / |v| proved the distance larger than `stop_lb` (inf: never).
     """
     for s in range(4):
         lam[s] = 0.0
-    _cp(SA, 0, A, 0)
-    _cp(SB, 0, B, 0)
+    _cpo(W, 0, 3, A, 0)
+    _cpo(W, 0, 6, B, 0)
     for c in range(3):
-        W[0, c] = SA[0, c] - SB[0, c]
-    IA[0] = 0
-    IB[0] = 0
+        W[0, c] = W[0, 3 + c] - W[0, 6 + c]
+    W[0, 10] = 0.0
+    W[0, 11] = 0.0
     lam[0] = 1.0
     n = 1
     vx, vy, vz = W[0, 0], W[0, 1], W[0, 2]
@@ -311,7 +320,7 @@ def _gjk(A, B, max_iter, W, SA, SB, IA, IB, lam, scr, stop_lb):
         wz = A[ia, 2] - B[ib, 2]
         dup = False
         for s in range(n):
-            if IA[s] == ia and IB[s] == ib:
+            if W[s, 10] == ia and W[s, 11] == ib:
                 dup = True
         vw = vx * wx + vy * wy + vz * wz
         if vw > 0.0 and vw * vw > stop_lb * stop_lb * vv:
@@ -319,13 +328,13 @@ def _gjk(A, B, max_iter, W, SA, SB, IA, IB, lam, scr, stop_lb):
         if dup or vv - vw <= _GJK_REL_TOL * vv:
             return STATUS_SEPARATED, n, it
         # append and reduce with signed volumes
-        _cp(SA, n, A, ia)
-        _cp(SB, n, B, ib)
+        _cpo(W, n, 3, A, ia)
+        _cpo(W, n, 6, B, ib)
         W[n, 0] = wx
         W[n, 1] = wy
         W[n, 2] = wz
-        IA[n] = ia
-        IB[n] = ib
+        W[n, 10] = ia
+        W[n, 11] = ib
         n += 1
         for s in range(4):
             lam[s] = 0.0
@@ -340,11 +349,8 @@ def _gjk(A, B, max_iter, W, SA, SB, IA, IB, lam, scr, stop_lb):
         for s in range(n):
             if mask & (1 << s):
                 if m != s:
-                    _cp(SA, m, SA, s)
-                    _cp(SB, m, SB, s)
-                    _cp(W, m, W, s)
-                    IA[m] = IA[s]
-                    IB[m] = IB[s]
+                    for c in range(12):
+                        W[m, c] = W[s, c]
                     lam[m] = lam[s]
                 m += 1
         for s in range(m, 4):
@@ -403,7 +409,7 @@ def _face_plane(V, a, b, c, cx, cy, cz, N, D, f):
 
 
 @njit(cache=True)
-def _epa(A, B, W, SA, SB, IA, IB, n, max_iter, out, scr):
+def _epa(A, B, W, n, max_iter, out, scr):
     """Penetration depth of overlapping cores from GJK's final simplex. Returns status.
 
     Writes `out` as described in the module docstring (distance = -depth <= 0).
@@ -416,11 +422,12 @@ def _epa(A, B, W, SA, SB, IA, IB, n, max_iter, out, scr):
     VIA = np.zeros(maxv, np.int64)
     VIB = np.zeros(maxv, np.int64)
     for s in range(n):
-        _cp(V, s, W, s)
-        _cp(VA, s, SA, s)
-        _cp(VB, s, SB, s)
-        VIA[s] = IA[s]
-        VIB[s] = IB[s]
+        for c in range(3):
+            V[s, c] = W[s, c]
+            VA[s, c] = W[s, 3 + c]
+            VB[s, c] = W[s, 6 + c]
+        VIA[s] = int(W[s, 10])
+        VIB[s] = int(W[s, 11])
     nv = n
     # scale for tolerances
     scale = 0.0
@@ -701,17 +708,13 @@ def _barycentric(V, a, b, c, px, py, pz, scr):
 
 
 @njit(cache=True)
-def core_distance(
-    A, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr, out, stop_lb
-):
+def core_distance(A, B, max_iter, ws, ws_lam, scr, out, stop_lb):
     """Signed distance between cores A (na, 3) and B (nb, 3); fills out (10,).
 
     Returns (status, gjk_iterations). With status SKIPPED (distance proved > stop_lb)
     `out` is not filled.
     """
-    status, n, it = _gjk(
-        A, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr, stop_lb
-    )
+    status, n, it = _gjk(A, B, max_iter, ws, ws_lam, scr, stop_lb)
     if status == STATUS_SKIPPED:
         return status, it
     pax = 0.0
@@ -721,16 +724,16 @@ def core_distance(
     pby = 0.0
     pbz = 0.0
     for s in range(n):
-        pax += ws_lam[s] * ws_a[s, 0]
-        pay += ws_lam[s] * ws_a[s, 1]
-        paz += ws_lam[s] * ws_a[s, 2]
-        pbx += ws_lam[s] * ws_b[s, 0]
-        pby += ws_lam[s] * ws_b[s, 1]
-        pbz += ws_lam[s] * ws_b[s, 2]
+        pax += ws_lam[s] * ws[s, 3]
+        pay += ws_lam[s] * ws[s, 4]
+        paz += ws_lam[s] * ws[s, 5]
+        pbx += ws_lam[s] * ws[s, 6]
+        pby += ws_lam[s] * ws[s, 7]
+        pbz += ws_lam[s] * ws[s, 8]
     out[1], out[2], out[3] = pax, pay, paz
     out[4], out[5], out[6] = pbx, pby, pbz
     if status == STATUS_OVERLAP:
-        return _epa(A, B, ws_w, ws_a, ws_b, ws_ia, ws_ib, n, max_iter, out, scr), it
+        return _epa(A, B, ws, n, max_iter, out, scr), it
     dx, dy, dz = pax - pbx, pay - pby, paz - pbz
     d = np.sqrt(dx * dx + dy * dy + dz * dz)
     out[0] = d
@@ -739,12 +742,12 @@ def core_distance(
         if n == 3:
             # face contact: the simplex plane's normal is exact to rounding whatever
             # the distance, whereas (pa - pb) / d loses eps |W| / d
-            e1x = ws_w[1, 0] - ws_w[0, 0]
-            e1y = ws_w[1, 1] - ws_w[0, 1]
-            e1z = ws_w[1, 2] - ws_w[0, 2]
-            e2x = ws_w[2, 0] - ws_w[0, 0]
-            e2y = ws_w[2, 1] - ws_w[0, 1]
-            e2z = ws_w[2, 2] - ws_w[0, 2]
+            e1x = ws[1, 0] - ws[0, 0]
+            e1y = ws[1, 1] - ws[0, 1]
+            e1z = ws[1, 2] - ws[0, 2]
+            e2x = ws[2, 0] - ws[0, 0]
+            e2y = ws[2, 1] - ws[0, 1]
+            e2z = ws[2, 2] - ws[0, 2]
             qx = e1y * e2z - e1z * e2y
             qy = e1z * e2x - e1x * e2z
             qz = e1x * e2y - e1y * e2x
@@ -766,16 +769,10 @@ def pair_distance(A, ra, B, rb, max_iter, out):
     Radii are removed exactly: the swept shapes' Minkowski difference is the cores'
     one dilated by ra + rb. Returns (status, iterations).
     """
-    ws_w = np.zeros((4, 3))
-    ws_a = np.zeros((4, 3))
-    ws_b = np.zeros((4, 3))
-    ws_ia = np.zeros(4, np.int64)
-    ws_ib = np.zeros(4, np.int64)
+    ws = np.zeros((4, 12))
     ws_lam = np.zeros(4)
     scr = np.zeros((4, 4))
-    status, it = core_distance(
-        A, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr, out, np.inf
-    )
+    status, it = core_distance(A, B, max_iter, ws, ws_lam, scr, out, np.inf)
     _add_radii(out, ra, rb)
     return status, it
 
@@ -851,11 +848,7 @@ def batch_query(
     """
     P = prims.shape[0]
     H = hoff.shape[0] - 1
-    ws_w = np.zeros((4, 3))
-    ws_a = np.zeros((4, 3))
-    ws_b = np.zeros((4, 3))
-    ws_ia = np.zeros(4, np.int64)
-    ws_ib = np.zeros(4, np.int64)
+    ws = np.zeros((4, 12))
     ws_lam = np.zeros(4)
     scr = np.zeros((4, 4))
     out = np.zeros(10)
@@ -889,19 +882,16 @@ def batch_query(
                 out_status[p, h] = STATUS_SKIPPED
                 continue
             B = hverts[hoff[h] : hoff[h + 1]]
+            inside = False
             if is_point and hpoff[h + 1] > hpoff[h]:
-                if _point_in_planes(
+                inside = _point_in_planes(
                     hplanes[hpoff[h] : hpoff[h + 1]], seg[0, 0], seg[0, 1], seg[0, 2], out
-                ):
-                    st = STATUS_OVERLAP
-                else:
-                    st, _ = core_distance(
-                        core, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr,
-                        out, activation_m + r + SKIP_SLACK_M,
-                    )  # fmt: skip
+                )
+            if inside:
+                st = STATUS_OVERLAP
             else:
                 st, _ = core_distance(
-                    core, B, max_iter, ws_w, ws_a, ws_b, ws_ia, ws_ib, ws_lam, scr, out,
+                    core, B, max_iter, ws, ws_lam, scr, out,
                     activation_m + r + SKIP_SLACK_M,
                 )  # fmt: skip
             if st == STATUS_SKIPPED:
