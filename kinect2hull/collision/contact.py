@@ -18,8 +18,9 @@ STATUS_MAX_ITERATIONS = 2
 STATUS_SKIPPED = 3
 STATUS_NAMES = {0: "separated", 1: "overlap", 2: "max_iterations", 3: "skipped"}
 
-#: GJK / EPA iteration bound. Polytopes of <= 64 vertices converge in < 20 GJK steps;
-#: EPA on a 64-vertex hull needs at most one step per Minkowski vertex it adds.
+#: GJK / EPA iteration bound. GJK on polytopes stops on a repeated support vertex pair
+#: (3,000 random 64-vertex pairs needed at most 10 steps); EPA adds one Minkowski vertex
+#: per step, and its face capacity is sized from this bound.
 MAX_ITERATIONS = 128
 
 
