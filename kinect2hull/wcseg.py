@@ -6,30 +6,33 @@ analysis"), REFERENCE §3. The convexity rank of a set of points is the fraction
 point pairs whose connecting segment stays inside the shape; a part is weakly convex
 when its rank is at least tau.
 
-Steps (one object, all vectorised):
-1. Smoothed positions and normals by local PCA over k neighbours, oriented toward the
-   camera: "outside" is the side the
-   camera looked from.
-2. `n_samples` points by farthest-point sampling (uniform over the surface).
+Steps (one object, all vectorised; everything in the camera frame):
+1. Smoothed positions and normals by local PCA over `normal_k` neighbours (the same
+   fit as Open3D's estimate_normals), oriented toward the camera: "outside" is the side
+   the camera looked from. Smoothing divides the axial noise by about sqrt(k).
+2. Samples by farthest-point sampling (uniform over the surface): one per
+   `points_per_sample` points, clipped to [min_samples, n_samples].
 3. Line-of-sight test for every sample pair, `n_segment_samples` interior points per
-   segment. A segment point x is *outside* when
-   (a) the camera saw through it: x projects to a pixel whose measured depth exceeds
-       x's depth by more than a tolerance (so that ray hit nothing at x: free space), or
-   (b) it lies beyond its nearest surface point p along p's outward normal,
-       (x - p) . n_p > normal_tol_m.
-   The nearest surface point comes from a voxel lookup table filled once per object by
-   a KD-tree query at voxel centres (approximate nearest neighbour within half a voxel
-   diagonal), which is what keeps ~10^5 tests per object in a few milliseconds.
-   A pair is visible when no segment point is outside.
-4. Spectral clustering (Ng, Jordan, Weiss 2002) of the visibility matrix into
-   `n_clusters_max` candidate parts: an over-segmentation, so the count need not be
-   known.
-5. Greedy merging of candidate parts while the merged part stays weakly convex: merge
-   the pair with the highest cross-visibility as long as both the union's convexity
-   rank and the cross rank (fraction of visible pairs between the two parts) are
-   >= tau. The cross rank makes the test independent of part size: a small neck must
-   see a large body, not just be outnumbered by it. The number of parts is what is
-   left when no merge passes.
+   segment. A segment point x at depth z is *outside* when
+   (a) the camera saw through it: the measured depth at its pixel (min-filtered over
+       `free_space_erode_px`) exceeds z by more than free_space_tol_m +
+       free_space_tol_sigma * sigma_z(z) (that ray hit nothing at x: free space), or
+   (b) it lies beyond its nearest surface point p along p's outward normal:
+       (x - p) . n_p > normal_tol_m + normal_tol_sigma * sigma_z(z).
+   sigma_z is the Kinect v1 axial noise (Nguyen et al. 2012). The nearest surface
+   point comes from a voxel table filled once per object by a Euclidean distance
+   transform (approximate nearest neighbour within about a voxel), which keeps the
+   ~2.5e4 tests per object in a few milliseconds. A pair is visible when no segment
+   point is outside.
+4. Recursive normalised-cut bisection (Shi & Malik 2000) of the visibility graph: the
+   least convex part is split along its Fiedler vector while its convexity rank is
+   below tau (it is not weakly convex). This is spectral clustering with the number of
+   clusters found by the convexity criterion instead of given; at most
+   `n_clusters_max` parts.
+5. Merging while the union stays weakly convex: complete linkage on cross-visibility
+   (every pair of candidate parts in the two groups must see each other with cross rank
+   >= tau) and union rank >= tau. The cross rank makes the test independent of part
+   size: a small neck must see a large body, not just be outnumbered by it.
 6. Tiny parts (< `min_part_fraction` of the samples) join the part they see best.
 7. Labels go to every input point from its nearest sample.
 """
