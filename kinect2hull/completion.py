@@ -173,7 +173,7 @@ def complete_points(
         info.pop("completion_flat_top", None)
     if g > 0:
         # Minkowski sum with segments: +-g across the view, +g up (the far/top edge)
-        out = np.vstack([out, out + g * across, out - g * across])
+        out = np.vstack([out + g * across, out - g * across])  # (out is between)
         out = np.vstack([out, out + g * up])
     base = (
         float(h.min())

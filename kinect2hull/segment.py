@@ -103,7 +103,8 @@ class SegmentConfig:
     lookup_max_cells: int = 20000
     """Cap on the lookup table size per object."""
     n_clusters_max: int = 10
-    """Spectral over-segmentation size before merging (the final count is found)."""
+    """Most parts the spectral bisection may create per object (the count is found by
+    the convexity criterion below that)."""
     min_part_fraction: float = 0.05
     """Parts with fewer samples than this fraction join the part they see best."""
     max_surface_points: int = 1000
