@@ -207,7 +207,40 @@ def run_cmd(ctx, recipe: Path, out: Path | None):
     s["exports"] = []
     for fmt in r.formats:
         s["exports"].append(str(_export(out_dir / "hulls.json", fmt, out_dir)))
-    emit(ctx, s, _scan_text(s) + "".join(f"\n  exported {p}" for p in s["exports"]))
+    text = _scan_text(s) + "".join(f"\n  exported {p}" for p in s["exports"])
+    if "replay" in r.extra:
+        s["replay"] = _replay(r.extra["replay"], out_dir, opts_of(ctx).seed, recipe)
+        text += "\n" + _replay_text(s["replay"], out_dir / "replay")
+    emit(ctx, s, text)
+
+
+_REPLAY_KEYS = ("demo", "controllers", "gifs")
+
+
+def _replay(table: dict, out_dir: Path, seed: int, recipe: Path) -> dict:
+    """The recipe's [replay] table: the robot replay on the hulls just written."""
+    if not isinstance(table, dict) or set(table) - set(_REPLAY_KEYS):
+        bad = sorted(set(table) - set(_REPLAY_KEYS)) if isinstance(table, dict) else table
+        raise ConfigError(f"{recipe} [replay]: unknown key(s) {bad}; valid: {_REPLAY_KEYS}")
+    from ..replay_stage import run_replay
+
+    kw = {k: table[k] for k in ("demo", "gifs") if k in table}
+    if "controllers" in table:
+        kw["controllers"] = tuple(table["controllers"])
+    log.info("replay: %s", ", ".join(kw.get("controllers", ("all controllers",))))
+    return run_replay(out_dir / "hulls.json", out_dir / "replay", seed=seed, **kw)
+
+
+def _replay_text(rep: dict, where: Path) -> str:
+    lines = [f"replay ({rep.get('demo', '')}) in {where}/:"]
+    for name, m in rep.get("controllers", {}).items():
+        lines.append(
+            f"  {name:>13}: penetrations {m.get('penetrations')}, min clearance "
+            f"{m.get('min_clearance_m', float('nan')) * 1000:.1f} mm, completion "
+            f"{m.get('completion_time_s')} s, tangential speed retention "
+            f"{m.get('tangential_speed_retention')}"
+        )
+    return "\n".join(lines)
 
 
 def _export(hulls_path: Path, fmt: str, out_dir: Path) -> Path:
