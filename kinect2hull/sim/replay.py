@@ -64,6 +64,11 @@ class OperatorConfig:
     """Via points are this far above the tallest object."""
     goal_tol_m: float = 0.01
     """A via point is reached within this distance."""
+    dt_s: float = 0.01
+    """Period at which the operator is sampled (s) (= the command period)."""
+    stuck_fraction: float = 0.15
+    """Contour progress slower than this fraction of speed_m_s (smoothed over
+    ~0.5 s) makes the operator lift the hand until it moves again."""
     timeout_factor: float = 3.0
     """A phase is abandoned after this many times its nominal duration."""
     reach_min_m: float = 0.25
@@ -341,6 +346,8 @@ class _Progress:
     t_start: float = 0.0
     s_prev: float | None = None
     travelled: float = 0.0
+    rate: float = 1.0  # smoothed progress speed along the aim path (m/s)
+    lifting: bool = False
 
 
 def operator_twist(
@@ -356,7 +363,11 @@ def operator_twist(
     if phase.kind == "goto":
         e = phase.target - p
         dist = float(np.linalg.norm(e))
-        if dist < op.goal_tol_m:
+        if prog.s_prev is not None:
+            prog.rate += 0.02 * ((prog.s_prev - dist) / op.dt_s - prog.rate)
+        prog.s_prev = dist
+        # reached, or close and no longer getting closer (held off by an obstacle)
+        if dist < op.goal_tol_m or (dist < 0.05 and prog.rate < 0.1 * v):
             return np.zeros(6), True
         lin = e / dist * min(v, 2.0 * dist + 0.01)
         return np.r_[lin, w], False
@@ -367,7 +378,14 @@ def operator_twist(
         ds = s - prog.s_prev
         ds -= per_aim * round(ds / per_aim)  # unwrap across vertex 0
         prog.travelled += ds
+        prog.rate += 0.02 * (ds / op.dt_s - prog.rate)  # ~0.5 s smoothing
     prog.s_prev = s
+    # a person whose hand is stuck in a gap it does not fit lifts it over the
+    # obstruction, then comes back down once it moves again
+    if prog.rate < op.stuck_fraction * op.speed_m_s:
+        prog.lifting = True
+    elif prog.rate > 0.5 * op.speed_m_s:
+        prog.lifting = False
     if prog.travelled >= per_aim:
         return np.zeros(6), True
     if dist > 1e-9:
@@ -377,10 +395,14 @@ def operator_twist(
         n_out = n_out / max(np.linalg.norm(n_out), 1e-12)
     tang = np.array([-n_out[1], n_out[0]])  # CCW
     push = math.tan(math.radians(op.push_angle_deg)) * min(1.0, dist / op.push_band_m)
+    if prog.lifting:
+        push = 0.0  # lifting straight up beside the face, not over the object
     sgn = 1.0 if not inside else -1.0
     d_xy = tang - sgn * push * n_out
     d_xy = d_xy / np.linalg.norm(d_xy) * v
     vz = float(np.clip(op.height_gain_1_s * (phase.z_aim_m - p[2]), -v, v))
+    if prog.lifting:
+        vz = 0.5 * v
     return np.r_[d_xy, vz, w], False
 
 
