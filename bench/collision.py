@@ -11,6 +11,8 @@ activation" (the controller's query, activation_m from QueryConfig): (b) is give
 same bounding-sphere/AABB prefilter as ours, (c) prunes its tree at the activation
 distance through the callback's returned distance; "all_pairs": activation = inf for
 all three. The primary figures (top-level keys) are the within-activation ones.
+For context only, `fcl_manager_nearest_only_median_us` times FCL's manager with its
+default callback (nearest hull per primitive only: less work than the query set).
 Disagreement is max |d_ours - d_fcl| over the pairs reported. Every pair where the two
 differ by more than 1e-6 m is arbitrated by an independent exact reference (NNLS
 closest point of the Minkowski difference): FCL's GJK (libccd) sometimes stops early
@@ -158,6 +160,17 @@ def exact_core_distance(core: np.ndarray, verts: np.ndarray, w: float = 1e5) -> 
     return float(np.linalg.norm(md.T @ (lam / lam.sum())))
 
 
+def nearest_only(scene: FclScene) -> list[float]:
+    """FCL's own manager query with its default callback: only the nearest hull per
+    primitive (less than the full query set; reported for context, not compared)."""
+    out = []
+    for obj in scene.robot():
+        data = fcl.DistanceData(request=scene.request)
+        scene.manager.distance(obj, data, fcl.defaultDistanceCallback)
+        out.append(data.result.min_distance)
+    return out
+
+
 def median_us(fn, reps: int) -> float:
     times = []
     for _ in range(reps):
@@ -184,7 +197,7 @@ def run(n_poses: int, seed: int) -> dict:
         ("all_pairs", np.inf),
     ):
         t_ours, t_pair, t_mgr, disagree, n_pairs = [], [], [], 0.0, []
-        n_arbitrated, err_ours, err_fcl = 0, 0.0, 0.0
+        n_arbitrated, err_ours, err_fcl, t_near = 0, 0.0, 0.0, []
         for (caps, pts), prims in zip(poses, prims_of, strict=True):
             res = query(hs, caps, LINK_RADII_M, pts, None, act)
 
@@ -204,6 +217,8 @@ def run(n_poses: int, seed: int) -> dict:
                 scene.place(caps, pts)
                 return scene.managed(radii, act)
 
+            scene.place(caps, pts)
+            t_near.append(median_us(lambda: nearest_only(scene), 3))
             d_pair = pairwise()
             d_mgr = managed()
             t_pair.append(median_us(pairwise, 3))
@@ -234,6 +249,7 @@ def run(n_poses: int, seed: int) -> dict:
             "fcl_pairwise_median_us": round(pair, 1),
             "fcl_manager_median_us": round(mgr, 1),
             "speedup_vs_best_fcl": round(min(pair, mgr) / ours, 2),
+            "fcl_manager_nearest_only_median_us": round(float(np.median(t_near)), 1),
             "max_abs_disagreement_m": disagree,
             "pairs_disagreeing_over_1e-6": n_arbitrated,
             "on_those_max_abs_error_vs_exact_m": {"ours": err_ours, "fcl": err_fcl},
