@@ -274,6 +274,14 @@ def test_duplicate_and_coplanar_vertices():
             assert signed_distance(Point(q), Polytope(verts)).distance == pytest.approx(
                 ref, abs=1e-12
             )
+    # overlapping (EPA) with duplicated and face-interior Minkowski points
+    other = rng.normal(size=(8, 3)) * 0.5 + [0.3, 0.0, 0.0]
+    ref = signed_distance(Polytope(other), Polytope(base))
+    assert ref.distance < 0
+    assert ref.distance == pytest.approx(exact_polytope_depth(other, base), abs=1e-12)
+    for verts in (dup, noisy):
+        c = signed_distance(Polytope(np.concatenate([other, other])), Polytope(verts))
+        assert c.distance == pytest.approx(ref.distance, abs=1e-12)
 
 
 def test_flat_polygon_and_segment_cores():
@@ -321,6 +329,14 @@ def test_tiny_and_huge_scales(scale):
         c = signed_distance(Point(scale * q), Polytope(scale * verts))
         assert c.distance == pytest.approx(scale * ref.distance, rel=1e-12)
         np.testing.assert_allclose(c.normal, ref.normal, atol=1e-10)
+    # overlapping polytopes: the depth scales exactly too (EPA tolerances are relative)
+    a = rng.normal(size=(20, 3))
+    b = rng.normal(size=(20, 3)) + [0.5, 0.2, 0.0]
+    ref = signed_distance(Polytope(a), Polytope(b))
+    assert ref.distance < 0
+    c = signed_distance(Polytope(scale * a), Polytope(scale * b))
+    assert c.distance == pytest.approx(scale * ref.distance, rel=1e-12)
+    assert c.distance == pytest.approx(scale * exact_polytope_depth(a, b), rel=1e-12)
     # small shapes far from the origin (1 km away, 0.1 mm apart)
     shift = np.array([1e3, -2e3, 5e2])
     c = signed_distance(
