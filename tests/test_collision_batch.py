@@ -147,3 +147,9 @@ def test_empty_inputs_and_errors():
     # result arrays are read-only snapshots
     with pytest.raises(ValueError):
         query(hs, points=pts).distance[0, 0] = 1.0
+
+
+def test_warm_up_runs():
+    from kinect2hull.collision import warm_up
+
+    warm_up()

@@ -6,14 +6,15 @@
   signed-volumes sub-algorithm and EPA (`gjk.py`, compiled kernels in `_kernels.py`),
   or python-fcl (`fcl_backend.py`).
 - `HullSet.from_hulls(hulls)` once, then `query(hullset, capsules, capsule_radii,
-  points, point_radii, activation_m) -> QueryResult` every control cycle.
+  points, point_radii, activation_m) -> QueryResult` every control cycle (call
+  `warm_up()` once at start-up: the kernels are numba-compiled and cached on disk).
 
 Sign and direction conventions: distance > 0 separated, < 0 overlapping (minus the
 penetration depth); normals point from B (the hull) toward A (the robot primitive) and
 `point_a - point_b == distance * normal`.
 """
 
-from .batch import HullSet, QueryConfig, QueryResult, lower_bounds, query
+from .batch import HullSet, QueryConfig, QueryResult, lower_bounds, query, warm_up
 from .contact import (
     BACKENDS,
     MAX_ITERATIONS,
@@ -49,4 +50,5 @@ __all__ = [
     "query",
     "signed_distance",
     "support",
+    "warm_up",
 ]

@@ -325,3 +325,16 @@ def _query_fcl(hullset, prims, radii, act, dist, pr, ph, nrm, status) -> None:
             dist[p, h] = d
             pr[p, h], ph[p, h], nrm[p, h] = pa, pb, n
             status[p, h] = 0 if d + radii[p] >= 0 else 1
+
+
+def warm_up() -> None:
+    """Load (or, on a fresh install, compile: ~20-40 s once, then cached on disk) the
+    compiled kernels, so a controller's first cycle does not pay for it. Call once at
+    start-up."""
+    from .contact import signed_distance
+    from .shapes import Point, Polytope
+
+    cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    hs = HullSet.from_vertices([cube])
+    query(hs, np.array([[[0.5, 0.5, 0.5], [2.0, 0.5, 0.5]]]), [0.1], cube[:1] + 0.5, None)
+    signed_distance(Point([0.5, 0.5, 0.5]), Polytope(cube))
