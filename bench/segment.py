@@ -50,13 +50,20 @@ def load(folder: Path):
     return objs, cloud.camera, cloud.depth_m, res.support_plane
 
 
+CPU_MS: dict[int, float] = {}  # id(hulls) -> median CPU ms of the run that made them
+
+
 def timed(frame, cfg: SegmentConfig, repeats: int):
+    """Median wall-clock ms (and, in CPU_MS, median process CPU ms: on a shared machine
+    the CPU time is the one-core cost; coacd's child process is not in it)."""
     objs, cam, depth, plane = frame
-    ts, hulls = [], None
+    ts, cs, hulls = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         hulls = decompose_objects(objs, cam, depth, plane, cfg, np.random.default_rng(0))
         ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    CPU_MS[id(hulls)] = float(np.median(cs)) * 1e3
     return float(np.median(ts)) * 1e3, hulls
 
 
@@ -106,6 +113,7 @@ def main() -> None:
         "frame": "data/sample_scans/box_bottle",
         "objects_points": [len(o.points_world) for o in main_frame[0]],
         "wcseg_median_ms": round(w_ms, 2),
+        "wcseg_median_cpu_ms": round(CPU_MS[id(w_hulls)], 2),
         "coacd_median_ms": round(c_ms, 1),
         "speedup_vs_coacd": round(c_ms / w_ms, 1),
         "wcseg": score(w_hulls, truth, main_frame),
@@ -113,10 +121,11 @@ def main() -> None:
         "repeats": {"wcseg": args.repeats, "coacd": args.coacd_repeats},
     }
 
-    seq = []
+    seq, seq_cpu = [], []
     for f in sorted((SCANS / "box_bottle_seq").glob("frame_*")):
         fr = load(f)
         ms, hs = timed(fr, wcfg, 3)
+        seq_cpu.append(CPU_MS[id(hs)])
         g, _ = (
             read_scene(f / "scene.json") if (f / "scene.json").is_file() else (gt, None)
         )
@@ -127,6 +136,7 @@ def main() -> None:
         out["wcseg_sequence"] = {
             "frames": len(seq),
             "median_ms": round(float(np.median([m for m, _ in seq])), 2),
+            "median_cpu_ms": round(float(np.median([c for c in seq_cpu])), 2),
             "max_ms": round(float(max(m for m, _ in seq)), 2),
             "phantom_hulls_total": int(sum(s["phantom_hulls"] for _, s in seq)),
             "objects": {
@@ -171,6 +181,7 @@ def main() -> None:
             )
         real[name] = row
     out["real"] = real
+    out["load_average"] = [round(x, 2) for x in os.getloadavg()]
     out["targets"] = {
         "wcseg_median_ms_max": 150,
         "speedup_min": 20,

@@ -145,6 +145,9 @@ class SegmentConfig:
     """Taubin smoothing passes on the voxel mesh before CoACD (0 = none)."""
     coacd_timeout_s: float = 300.0
     """Wall-time limit for the CoACD subprocess (all objects of a frame)."""
+    min_segment_points: int = 300
+    """Objects with fewer points are one part without the line-of-sight analysis (about
+    3 x 3 cm at 1 m: too small to split reliably, and it keeps clutter cheap)."""
     min_object_points: int = 10
     """Objects with fewer points are skipped (reported in `Decomposition.skipped`)."""
 
@@ -164,6 +167,7 @@ class SegmentConfig:
             "lookup_max_cells",
             "denoise_k",
             "min_object_points",
+            "min_segment_points",
         ):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
@@ -413,9 +417,13 @@ def decompose_objects_labeled(
             labels[obj.object] = -np.ones(n, dtype=np.int64)
             skipped.append(f"object {obj.object}: {n} points < min_object_points")
             continue
-        res = wcseg(obj.points_world, camera, free, los, rng)
-        raw = res.labels
-        if config.max_parts > 0 and res.n_parts > config.max_parts:
+        if n < config.min_segment_points:  # small clutter: one part, no line of sight
+            raw = np.zeros(n, dtype=np.int64)
+            res = None
+        else:
+            res = wcseg(obj.points_world, camera, free, los, rng)
+            raw = res.labels
+        if res is not None and config.max_parts > 0 and res.n_parts > config.max_parts:
             from .wcseg import cap_parts
 
             raw = cap_parts(res, config.max_parts)
@@ -424,7 +432,9 @@ def decompose_objects_labeled(
         for k in range(int(lab.max()) + 1):
             sel = lab == k
             r = int(raw[np.argmax(sel)])  # the raw label of part k
-            rank = float(res.part_rank[r]) if r < len(res.part_rank) else 1.0
+            rank = None  # not measured for objects too small to segment
+            if res is not None and r < len(res.part_rank):
+                rank = round(float(res.part_rank[r]), 4)
             try:
                 h = part_hull(
                     obj,
@@ -433,7 +443,7 @@ def decompose_objects_labeled(
                     camera,
                     plane,
                     config,
-                    {"convexity_rank": round(rank, 4)},
+                    {"convexity_rank": rank},
                     points=hull_pts,
                 )
             except DataError as exc:
