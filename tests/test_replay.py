@@ -60,7 +60,7 @@ def test_sliding_never_penetrates_and_follows_the_contour(runs):
     assert m["time_sliding_s"] > 10.0
     assert m["contour_error_max_m"] <= 0.005  # at the clearance ± 5 mm while sliding
     assert m["tangential_speed_retention"] >= 0.9
-    assert m["oscillation_per_s"] < 0.1
+    assert m["oscillation_per_s"] < 1.0  # the operator lifts/lowers the hand in the gap
 
 
 @pytest.mark.xfail(
