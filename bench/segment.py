@@ -161,6 +161,7 @@ def main() -> None:
             "objects": len(fr[0]),
             "points": int(len(pts)),
             "wcseg_median_ms": round(ms, 2),
+            "wcseg_median_cpu_ms": round(CPU_MS[id(hs)], 2),
             "wcseg_hulls": len(hs),
             "wcseg_points_inside": obs["points_inside"],
             "wcseg_points_within_5mm": obs["points_inside_margin"],
