@@ -79,7 +79,7 @@ def test_servo_stalls_where_sliding_keeps_moving(runs):
     run, m = runs[0]["servo"], runs[1]["servo"]
     ms = runs[1]["sliding"]
     assert not m["completed"] and m["contours_completed"] == 0
-    assert runs[0]["sliding"].t_s[-1] < 45.0 < run.t_s[-1] + 0.02
+    assert ms["completed"]  # sliding finishes the same script
     near = run.min_all_m < CLEARANCE + 0.02
     speed = np.linalg.norm(run.twist_exec[near, :3], axis=1)
     assert near.sum() > 500 and np.median(speed) < 0.005  # creeping at the box

@@ -71,6 +71,11 @@ class OperatorConfig:
     ~0.5 s) makes the operator lift the hand until it moves again."""
     timeout_factor: float = 3.0
     """A phase is abandoned after this many times its nominal duration."""
+    give_up_s: float = 8.0
+    """...or when the effector has moved less than give_up_m in this long: the
+    operator gives up on a contour the arm does not follow (a stalled controller)."""
+    give_up_m: float = 0.01
+    """Least effector motion over give_up_s that counts as progress."""
     reach_min_m: float = 0.25
     """Objects whose footprint comes closer than this to the base axis are skipped."""
     reach_max_m: float = 0.70
@@ -517,6 +522,10 @@ def run(
         pose = ee_pose(model, q)
         twist, done = operator_twist(phase, pose, op, prog)
         timed_out = t - prog.t_start > phase.nominal_s * op.timeout_factor
+        lag = int(round(op.give_up_s / dt))
+        if not timed_out and t - prog.t_start > op.give_up_s and len(rec["ee"]) > lag:
+            moved = np.linalg.norm(pose[:3, 3] - rec["ee"][-lag])
+            timed_out = bool(moved < op.give_up_m)
         if done or timed_out:
             phases.append(
                 PhaseResult(phase.name, phase.kind, bool(done), prog.t_start, t)
