@@ -52,14 +52,16 @@ def main() -> None:
     for f in FRAMES:
         inp = resolve_frame(f)
         load_frame(inp, icfg)  # warm caches (file system, ray table)
-        ts = []
+        ts, cpu = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             cloud = load_frame(inp, icfg)
             res = filter_cloud(cloud, cfg, np.random.default_rng(0))
             ts.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         per_frame[f.name] = {
             "median_ms": round(1e3 * float(np.median(ts)), 2),
+            "cpu_median_ms": round(1e3 * float(np.median(cpu)), 2),
             "objects": len(res.objects),
         }
     all_ms = [v["median_ms"] for v in per_frame.values()]
@@ -105,6 +107,10 @@ def main() -> None:
         rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     out = {
         "median_ms_per_frame": round(float(np.median(all_ms)), 2),
+        "cpu_median_ms_per_frame": round(
+            float(np.median([v["cpu_median_ms"] for v in per_frame.values()])), 2
+        ),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "median_ms_synthetic": per_frame[FRAMES[0].name]["median_ms"],
         "per_frame": per_frame,
         "open3d_chain_median_ms": round(o3d_ms, 2),

@@ -64,8 +64,13 @@ def flying_pixel_mask(
     zmin = cv2.erode(np.where(valid, z, np.float32(np.inf)), k)
     slope_k = float(np.tan(np.deg2rad(max_slope_deg)) / fx_px)
     q_k = 1.0 / (KINECT_V1_DISPARITY_SUBPIXEL * KINECT_V1_BASELINE_M * fx_px)
-    zc = np.where(valid, z, 0.0)
-    t_min = k_sigma * axial_sigma_m(zc) + zc * zc * q_k + zc * slope_k
+    # the smallest threshold (r = 1) in float32, sigma_z at normal incidence as in the
+    # exact test: pixels whose local depth range stays below it cannot be flagged
+    f32 = np.float32
+    dz = z - f32(0.4)
+    t_min = f32(k_sigma) * (f32(0.0012) + f32(0.0019) * dz * dz) + z * (
+        z * f32(q_k) + f32(slope_k)
+    )
     cand = np.flatnonzero((valid & (zmax - zmin > t_min)).reshape(-1))
     flagged = np.zeros(h * w, dtype=bool)
     if len(cand) == 0:
@@ -203,7 +208,8 @@ def fit_plane_ransac(
     if n < 3:
         return None
     # score on a subsample for speed; refine on all points
-    sub = points if n <= 2000 else points[rng.choice(n, 2000, replace=False)]
+    # with replacement: a full permutation of n just to draw 2000 costs more than the fit
+    sub = points if n <= 2000 else points[rng.integers(0, n, 2000)]
     tri = rng.integers(0, len(sub), size=(iterations, 3))
     a, b, c = sub[tri[:, 0]], sub[tri[:, 1]], sub[tri[:, 2]]
     nrm = np.cross(b - a, c - a)
@@ -222,7 +228,7 @@ def fit_plane_ransac(
     normal, off = nrm[best], d[best]
     # refine: least squares on the inliers of a fixed subsample (5000 points pin a
     # plane far below sensor noise), then select inliers among all points once
-    ref = points if n <= 5000 else points[rng.choice(n, 5000, replace=False)]
+    ref = points if n <= 5000 else points[rng.integers(0, n, 5000)]
     for _ in range(3):
         inl = np.flatnonzero(np.abs(ref @ normal + off) <= threshold_m)
         if len(inl) < 3:

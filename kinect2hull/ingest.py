@@ -57,8 +57,11 @@ def depth_to_m(depth_raw: np.ndarray, camera: Camera) -> np.ndarray:
             f"depth image is {raw.shape[1]}x{raw.shape[0]} but the camera says "
             f"{camera.width}x{camera.height}"
         )
-    z = raw.astype(np.float64) / camera.depth_scale
-    z[(z > camera.depth_trunc_m) | ~np.isfinite(z)] = 0.0
+    z = raw.astype(np.float64)
+    z *= 1.0 / camera.depth_scale
+    if np.issubdtype(raw.dtype, np.floating):  # integer depth cannot hold NaN/inf
+        z[~np.isfinite(z)] = 0.0
+    z[z > camera.depth_trunc_m] = 0.0
     return z
 
 
@@ -119,7 +122,9 @@ def cloud_from_depth(
         )
     flat = depth_m.reshape(-1)
     pix = np.flatnonzero(flat > 0).astype(np.int64)
-    pts = world_rays(camera)[pix] * flat[pix, None] + camera.camera2world[:3, 3]
+    pts = world_rays(camera)[pix]  # a gathered copy, scaled in place
+    pts *= flat[pix, None]
+    pts += camera.camera2world[:3, 3]
     colors = None if color is None else color.reshape(-1, 3)[pix]
     return Cloud(pts, pix, colors, depth_m, camera)
 
