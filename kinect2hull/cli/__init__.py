@@ -140,6 +140,7 @@ from . import (
     batch,  # noqa: E402,F401
     check,  # noqa: E402,F401
     evaluate,  # noqa: E402,F401
+    experiment,  # noqa: E402,F401
     export,  # noqa: E402,F401
     scan,  # noqa: E402,F401
     twin_arms,  # noqa: E402,F401
