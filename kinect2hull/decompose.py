@@ -343,8 +343,7 @@ def coacd_objects(
             else np.asarray(support_plane[:3])
         )
         order = np.lexsort((np.arange(len(raw_hulls)), np.round(cent @ up, 6)))
-        rank = np.empty_like(order)
-        rank[order] = np.arange(len(order))
+        rank = np.argsort(order)  # inverse permutation
         lab = rank[raw]
         for k, j in enumerate(order):
             pv = cand[raw_hulls[j][0]]

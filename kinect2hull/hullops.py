@@ -126,8 +126,7 @@ def bounded_hull(
     _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     order = np.argsort(first)  # order of first occurrence: deterministic
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
+    rank = np.argsort(order)  # inverse permutation
     uniq_normals = normals[first[order]]
     uniq_area = np.bincount(rank[inv], weights=areas, minlength=len(order))
     f_max = (max_vertices + 4) // 2
