@@ -78,7 +78,7 @@ class Camera:
     def project(
         self, points_camera: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Project (n, 3) camera-frame points: returns (u, v, z) float arrays (pixels, m)."""
+        """Project (n, 3) camera-frame points to (u, v, z) arrays (pixels, metres)."""
         p = np.asarray(points_camera, dtype=np.float64)
         z = p[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -101,7 +101,8 @@ def config_from_mapping(cls: type, mapping: dict[str, Any], where: str) -> Any:
     unknown = sorted(set(mapping) - set(fields))
     if unknown:
         raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(fields)}"
+            f"{where}: unknown key(s) {', '.join(unknown)}; "
+            f"valid keys: {', '.join(fields)}"
         )
     kwargs = {k: _coerce(fields[k], v, where) for k, v in mapping.items()}
     try:

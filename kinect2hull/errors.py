@@ -10,7 +10,7 @@ class Kinect2HullError(Exception):
 
 
 class DataError(Kinect2HullError, ValueError):
-    """The input data is unusable (missing, truncated, wrong dtype, empty after filtering).
+    """The input data is unusable (missing, truncated, wrong dtype, nothing left).
 
     Exit code 1.
     """

@@ -49,7 +49,7 @@ class Hull:
         return np.all(pts @ self.planes[:, :3].T + self.planes[:, 3] <= tol_m, axis=1)
 
     def signed_distance_bound(self, points: np.ndarray) -> np.ndarray:
-        """(n,) max plane distance: exact signed distance inside, a lower bound outside."""
+        """(n,) max plane distance: the signed distance inside, a lower bound outside."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return np.max(pts @ self.planes[:, :3].T + self.planes[:, 3], axis=1)
 

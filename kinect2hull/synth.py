@@ -98,8 +98,8 @@ def bottle_profile(
     neck_height_m: float = 0.06,
     n_shoulder: int = 8,
 ) -> tuple[np.ndarray, dict]:
-    """(n, 2) [r, z] profile of a bottle (body, cosine shoulder, neck), closed on the axis,
-    and the z ranges of its parts."""
+    """(n, 2) [r, z] profile of a bottle (body, cosine shoulder, neck), closed on the
+    axis, and the z ranges of its parts."""
     z1 = body_height_m
     z2 = z1 + shoulder_height_m
     z3 = z2 + neck_height_m

@@ -231,6 +231,7 @@ def _mutations(rng: np.random.Generator, data: bytes) -> bytes:
     return bytes(b[: len(b) // 2]) + bytes(b[: len(b) // 2])
 
 
+_CAM_OK = '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1}'
 _CAMERA_MUTATIONS = [
     '{"width": 640}',
     "[]",
@@ -239,9 +240,9 @@ _CAMERA_MUTATIONS = [
     '{"width": 640, "height": 480, "fx": NaN, "fy": 1, "cx": 0, "cy": 0}',
     "{",
     "",
-    '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "depth_scale": 0}',
-    '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "camera_to_world": [1,2]}',
-    '{"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1, "camera_to_world": "x"}',
+    _CAM_OK[:-1] + ', "depth_scale": 0}',
+    _CAM_OK[:-1] + ', "camera_to_world": [1,2]}',
+    _CAM_OK[:-1] + ', "camera_to_world": "x"}',
     '{"width": 1e400, "height": 480, "fx": 525, "fy": 525, "cx": 1, "cy": 1}',
     '{"width": 640, "height": 480, "intrinsic_matrix": [1, 2, 3]}',
 ]

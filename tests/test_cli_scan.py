@@ -39,7 +39,7 @@ def test_version_and_help_on_every_command():
     assert __version__ in run("--version").output
     res = run("--help")
     assert res.exit_code == 0
-    for name, cmd in main.commands.items():
+    for name in main.commands:
         r = run(name, "--help")
         assert r.exit_code == 0, name
         assert "Usage:" in r.output

@@ -135,14 +135,17 @@ def main(ctx: click.Context, as_json: bool, verbose: int, seed: int, debug: bool
     log.propagate = False
 
 
-# Command modules register themselves on `main` when imported. One line per family.
-from . import (
-    batch,  # noqa: E402,F401
-    check,  # noqa: E402,F401
-    evaluate,  # noqa: E402,F401
-    experiment,  # noqa: E402,F401
-    export,  # noqa: E402,F401
-    scan,  # noqa: E402,F401
-    twin_arms,  # noqa: E402,F401
+# Command modules register themselves on `main` when imported, one per family.
+from . import (  # noqa: E402
+    batch,
+    check,
+    evaluate,
+    experiment,
+    export,
+    replay,
+    scan,
+    twin_arms,
 )
-from . import replay  # noqa: E402,F401
+
+_COMMANDS = (batch, check, evaluate, experiment, export, replay, scan, twin_arms)
+__all__ = ["Context", "emit", "main", "opts_of", "seed_option"]

@@ -67,7 +67,7 @@ class _Tuple(click.ParamType):
 
 
 def config_options(cls: type, skip: tuple[str, ...] = ()):
-    """Decorator adding one option per field of `cls` (defaults None = use the config's)."""
+    """Decorator adding one option per field of `cls` (None: keep the config's value)."""
     hints = typing.get_type_hints(cls)
     docs = field_docs(cls)
 

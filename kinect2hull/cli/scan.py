@@ -156,7 +156,8 @@ def scan_to_hulls_cmd(ctx, frame, depth, color, camera, out, preview, **kwargs):
 def _scan_text(s: dict) -> str:
     lines = [
         f"{s['objects']} object(s), {len(s['hulls'])} hull(s) "
-        f"(ingest {s['timings_s']['ingest']:.3f} s, filter {s['timings_s']['filter']:.3f} s, "
+        f"(ingest {s['timings_s']['ingest']:.3f} s, "
+        f"filter {s['timings_s']['filter']:.3f} s, "
         f"segment {s['timings_s']['segment']:.3f} s)"
     ]
     for h in s["hulls"]:
@@ -221,7 +222,9 @@ def _replay(table: dict, out_dir: Path, seed: int, recipe: Path) -> dict:
     """The recipe's [replay] table: the robot replay on the hulls just written."""
     if not isinstance(table, dict) or set(table) - set(_REPLAY_KEYS):
         bad = sorted(set(table) - set(_REPLAY_KEYS)) if isinstance(table, dict) else table
-        raise ConfigError(f"{recipe} [replay]: unknown key(s) {bad}; valid: {_REPLAY_KEYS}")
+        raise ConfigError(
+            f"{recipe} [replay]: unknown key(s) {bad}; valid: {', '.join(_REPLAY_KEYS)}"
+        )
     from ..replay_stage import run_replay
 
     kw = {k: table[k] for k in ("demo", "gifs") if k in table}

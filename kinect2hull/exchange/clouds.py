@@ -123,7 +123,7 @@ def read_cloud(path: str | Path) -> RawCloud:
 def write_ply(
     path: str | Path, points: np.ndarray, colors: np.ndarray | None = None
 ) -> Path:
-    """Write (n, 3) points (and optional (n, 3) uint8 colours) as binary PLY, atomically."""
+    """Write (n, 3) points (optional (n, 3) uint8 colours) as binary PLY, atomically."""
     pts = np.asarray(points, dtype=np.float32)
     n = len(pts)
     header = ["ply", "format binary_little_endian 1.0", f"element vertex {n}"]

@@ -2,7 +2,8 @@
 
 1. a folder of frame folders (each a frame folder as `scan-to-hulls` takes);
 2. numbered depth/colour pairs with one `camera.json` beside them
-   (`depth_000.png` + `color_000.png`, `000_depth.png`, `depth/000.png` + `color/000.png`);
+   (`depth_000.png` + `color_000.png`, `000_depth.png`, or `depth/000.png` +
+   `color/000.png`);
 3. a TUM RGB-D sequence: `depth.txt` and `rgb.txt` (timestamp + file per line) or an
    associations file (`rgb_ts rgb_file depth_ts depth_file`), depth scale 5000. A
    `camera.json` in the folder wins; otherwise TUM's recommended default intrinsics
@@ -35,7 +36,7 @@ TUM_MAX_DT_S = 0.02  # colour/depth association tolerance (TUM's associate.py de
 
 @dataclass(frozen=True)
 class FrameSpec:
-    """One frame of a sequence: id, files, and a camera dict used when `camera` is None."""
+    """One frame of a sequence: id, files, and a camera dict for when `camera` is None."""
 
     frame_id: str
     depth: Path
