@@ -1,6 +1,6 @@
 """Safety property of the sliding filter over >= 1000 seeded scenarios per robot.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/safety_property.py --json [--n 1000] [--seed 0]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/safety_property.py --json [--n 1000]
 
 Prints JSON: per robot the scenario count, the number of scenarios with at least one
 violating cycle per kind (penetration beyond 1 mm, joint limit crossed, joint
