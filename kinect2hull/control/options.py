@@ -127,8 +127,11 @@ def step(
     kinds = np.r_[lim.kind.astype(np.int64), np.full(len(lim.zone_rows), KIND_ZONE)]
     labels = lim.labels + lim.zone_labels
     slide = np.isin(kinds, [_KIND_OF[t] for t in cfg.slide])
-    i_slide = np.flatnonzero(slide)
-    i_stop = np.flatnonzero(~slide)
+    # zero rows that hold (rhs <= 0) say nothing; dropping them also avoids
+    # control/qp.py's argmin over an empty set when every row is zero (bug reported)
+    void = (np.abs(rows).sum(axis=1) == 0.0) & (rhs <= 0.0)
+    i_slide = np.flatnonzero(slide & ~void)
+    i_stop = np.flatnonzero(~slide & ~void)
     v_s, act, status = solve_twist(
         v_d, rows[i_slide], rhs[i_slide], kin.scale, sc.on_infeasible
     )
