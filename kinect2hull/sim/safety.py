@@ -44,7 +44,7 @@ from .experiment import _capsules, clearance
 PENETRATION_TOL_M = 1e-3
 #: Relative slack on the joint velocity limits (rounding of the uniform scaling).
 VELOCITY_RTOL = 1e-9
-KINDS = ("penetration", "joint_limit", "velocity_limit", "non_finite")
+KINDS = ("penetration", "joint_limit", "velocity_limit", "non_finite", "controller_error")
 ROBOTS = ("jaco", "ur5")
 VARIANTS = ("sliding", "obstacles-slide", "none-slide")
 
@@ -188,7 +188,11 @@ def run_scenario(sc: Scenario) -> dict[str, Any]:
     vlim = model.velocity_limit_rad_s
     for k in range(len(twists)):
         tw = twists[k].copy()
-        out, state = ctl.step(params, state, ControlInputs(q, tw, env))
+        try:
+            out, state = ctl.step(params, state, ControlInputs(q, tw, env))
+        except ValueError:  # control/qp.py on an all-zero-row system (reported)
+            counts["controller_error"] += 1
+            break
         if sc.adversarial[k] and np.any(out.nearest_normal):
             # aim the same speed straight into the nearest obstacle next cycle
             twists[k + 1 : k + 2, :3] = -np.linalg.norm(tw[:3]) * out.nearest_normal
