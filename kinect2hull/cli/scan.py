@@ -235,13 +235,19 @@ def _replay(table: dict, out_dir: Path, seed: int, recipe: Path) -> dict:
 
 
 def _replay_text(rep: dict, where: Path) -> str:
-    lines = [f"replay ({rep.get('demo', '')}) in {where}/:"]
+    def num(v, fmt: str, none: str) -> str:
+        return none if v is None else format(v, fmt)
+
+    lines = [f"replay of the JACO demo in {where}/ (replay.png, metrics.json, "
+             "<controller>/trajectory.csv):"]
     for name, m in rep.get("controllers", {}).items():
         lines.append(
-            f"  {name:>13}: penetrations {m.get('penetrations')}, min clearance "
-            f"{m.get('min_clearance_m', float('nan')) * 1000:.1f} mm, completion "
-            f"{m.get('completion_time_s')} s, tangential speed retention "
-            f"{m.get('tangential_speed_retention')}"
+            f"  {name:>13}: {m.get('penetrations')} penetrations, min clearance "
+            f"{num(m.get('min_clearance_m'), '.4f', '-')} m, contour "
+            f"{num(m.get('completion_time_s'), '.1f', 'not completed')}"
+            f"{' s' if m.get('completion_time_s') is not None else ''}, tangential speed "
+            f"retention {num(m.get('tangential_speed_retention'), '.3f', '-')}, "
+            f"oscillation {num(m.get('oscillation_per_s'), '.2f', '-')}/s"
         )
     return "\n".join(lines)
 
