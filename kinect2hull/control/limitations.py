@@ -21,6 +21,7 @@ for joint limits and singularities is available as `limit_normals="eq3.1"`.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,8 +29,15 @@ import numpy as np
 
 from ..collision import query
 from ..robots import RobotModel
-from ..robots.dh import _linear_jacobians, check_q, forward_kinematics, jacobian
-from ..robots.singularities import singularity_states
+from ..robots.dh import (
+    _jacobian,
+    _joint_axes,
+    _rows_along,
+    check_q,
+    forward_kinematics,
+    jacobian,
+)
+from ..robots.singularities import singularity_gradients
 from .interface import Environment
 
 KIND_OBSTACLE, KIND_PLANE, KIND_JOINT, KIND_SINGULAR = 0, 1, 2, 3
@@ -87,6 +95,8 @@ class Kinematics:
     frames : (n+1, 4, 4). jac : (6, n) [v; ω] base frame. pinv : (n, 6) J# with
     q̇ = J# v. sigma : singular values of the scaled Jacobian (descending).
     damping : λ used. scale : (6,) [1/L]*3 + [1]*3, the metric's u = scale * v.
+    axes : optional (z, o, z × o) of the joints, each (n, 3), from `frames`
+    (robots.dh._joint_axes), reused by `gather`; None: recomputed there.
     """
 
     frames: np.ndarray
@@ -95,12 +105,14 @@ class Kinematics:
     sigma: np.ndarray
     damping: float
     scale: np.ndarray
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def kinematics(model: RobotModel, q: np.ndarray, cfg: LimitationConfig) -> Kinematics:
     """FK, Jacobian and damped least-squares inverse (scaled metric)."""
     frames = forward_kinematics(model, q)
-    jac = jacobian(model, q, frames)
+    axes = _joint_axes(frames)
+    jac = _jacobian(model, frames, axes)
     scale = np.array([1.0 / cfg.length_m] * 3 + [1.0] * 3)
     js = jac * scale[:, None]
     u, s, vt = np.linalg.svd(js, full_matrices=False)
@@ -115,7 +127,7 @@ def kinematics(model: RobotModel, q: np.ndarray, cfg: LimitationConfig) -> Kinem
         else np.where(s > 1e-12, 1.0 / np.maximum(s, 1e-300), 0.0)
     )
     pinv = (vt.T * inv_s) @ u.T * scale[None, :]
-    return Kinematics(frames, jac, pinv, s, float(np.sqrt(lam2)), scale)
+    return Kinematics(frames, jac, pinv, s, float(np.sqrt(lam2)), scale, axes)
 
 
 @dataclass(frozen=True)
@@ -146,8 +158,54 @@ class Limitations:
         return len(self.labels)
 
 
-def _capsule_names(model: RobotModel) -> tuple[str, ...]:
-    return tuple(c.name for c in model.capsules)
+class _ModelTables:
+    """Per-model constants of `gather`, built once per model (models are immutable).
+
+    Primitives are the k capsules then the m collision points; capsule ends are
+    2c (end "a") and 2c + 1 (end "b").
+    """
+
+    def __init__(self, model: RobotModel) -> None:
+        k = len(model.capsules)
+        self.k = k
+        self.prim_names = tuple(c.name for c in model.capsules) + tuple(
+            p.name for p in model.collision_points
+        )
+        self.prim_links = np.concatenate((model.capsule_links, model.point_links))
+        # a capsule's core point is its closest point moved in by the radius
+        self.prim_radii = np.concatenate(
+            (model.capsule_radii_m, np.zeros(len(model.collision_points)))
+        )
+        self.end_links = np.repeat(model.capsule_links, 2)
+        self.end_radii = np.repeat(model.capsule_radii_m, 2)
+        self.end_names = tuple(f"{c.name}.{e}" for c in model.capsules for e in "ab")
+        n = model.n_joints
+        self.joint_labels = tuple(
+            f"{model.joint_names[j]}:{side}"
+            for j in range(n)
+            for side in ("lower", "upper")
+        )
+        self.joint_sign = np.tile([1.0, -1.0], n)  # rows ±e_j, lower then upper
+        self._excluded: dict[tuple[int, ...], np.ndarray] = {}
+
+    def excluded_ends(self, exclude_links: tuple[int, ...]) -> np.ndarray:
+        """(2k,) bool: capsule ends on a link a plane ignores."""
+        key = tuple(exclude_links)
+        out = self._excluded.get(key)
+        if out is None:
+            out = np.isin(self.end_links, key)
+            self._excluded[key] = out
+        return out
+
+
+_TABLES: weakref.WeakKeyDictionary[RobotModel, _ModelTables] = weakref.WeakKeyDictionary()
+
+
+def _tables(model: RobotModel) -> _ModelTables:
+    t = _TABLES.get(model)
+    if t is None:
+        t = _TABLES[model] = _ModelTables(model)
+    return t
 
 
 def gather(
@@ -165,140 +223,141 @@ def gather(
     gather_m : obstacle range (defaults to cfg.gather_m). backend : collision
     backend for the hulls ("gjk" | "fcl"). with_limits : also joint limits and
     singularities (the baselines may leave them out).
+
+    Row order: obstacle pairs (primitive-major, then hull), plane rows (plane, then
+    capsule end), joint limits (joint, lower before upper), singularity families
+    (model order). Built with array operations; `tests/test_control_limitations.py`
+    checks it against a per-pair reference loop.
     """
     q = check_q(model, q)
     n = model.n_joints
+    tb = _tables(model)
     gm = cfg.gather_m if gather_m is None else float(gather_m)
     frames = kin.frames
     labels: list[str] = []
-    kinds: list[int] = []
-    dists: list[float] = []
-    dmins: list[float] = []
-    pts: list[np.ndarray] = []  # (3,) world point of obstacle rows
-    plinks: list[int] = []
+    kinds: list[np.ndarray] = []
+    dists: list[np.ndarray] = []
+    dmins: list[np.ndarray] = []
+    pts: list[np.ndarray] = []  # (r, 3) world points of obstacle rows
+    plinks: list[np.ndarray] = []
     nrms: list[np.ndarray] = []
     min_d = np.inf
     near_n = np.zeros(3)
 
     # link capsules (and optional collision points) placed with one gather
-    k = model.capsule_links.shape[0]
+    k = tb.k
     sel = frames[model.geometry_links]
     placed = (sel[:, :3, :3] @ model.geometry_local_m[:, :, None])[:, :, 0] + sel[
         :, :3, 3
     ]
     caps = placed[: 2 * k].reshape(k, 2, 3)
     radii = model.capsule_radii_m
-    cap_names = _capsule_names(model)
 
     if env.hullset is not None and len(env.hullset):
         cpts = placed[2 * k :] if cfg.use_collision_points else None
         crad = np.zeros(len(cpts)) if cpts is not None else None
         res = query(env.hullset, caps, radii, cpts, crad, gm, backend=backend)
         dist = res.distance
-        dmin_rows = np.r_[
-            np.full(k, cfg.clearance_m),
-            model.point_min_distance_m if cpts is not None else np.zeros(0),
-        ]
         if dist.size:
             flat = int(np.argmin(dist))
             if np.isfinite(dist.flat[flat]):
                 min_d = float(dist.flat[flat])
                 near_n = np.array(res.normal.reshape(-1, 3)[flat])
-        for p, h in zip(*np.nonzero(dist < gm), strict=True):
-            nrm = res.normal[p, h]
-            if p < k:
-                core = res.point_robot[p, h] - radii[p] * nrm
-                link = int(model.capsule_links[p])
-                name = cap_names[p]
-            else:
-                core = res.point_robot[p, h]
-                link = int(model.point_links[p - k])
-                name = model.collision_points[p - k].name
-            labels.append(f"{name}:{env.hullset.ids[h]}")
-            kinds.append(KIND_OBSTACLE)
-            dists.append(float(dist[p, h]))
-            dmins.append(float(dmin_rows[p]))
-            pts.append(core)
-            plinks.append(link)
+        pi, hi = np.nonzero(dist < gm)
+        if pi.size:
+            nrm = res.normal[pi, hi]
+            pts.append(res.point_robot[pi, hi] - tb.prim_radii[pi, None] * nrm)
+            plinks.append(tb.prim_links[pi])
             nrms.append(nrm)
+            ids, names = env.hullset.ids, tb.prim_names
+            labels += [
+                f"{names[p]}:{ids[h]}"
+                for p, h in zip(pi.tolist(), hi.tolist(), strict=True)
+            ]
+            kinds.append(np.full(pi.size, KIND_OBSTACLE, dtype=np.int8))
+            dists.append(dist[pi, hi])
+            dm = np.where(pi < k, cfg.clearance_m, 0.0)
+            if cfg.use_collision_points and np.any(pi >= k):
+                dm[pi >= k] = model.point_min_distance_m[pi[pi >= k] - k]
+            dmins.append(dm)
 
+    ends = caps.reshape(2 * k, 3)
     for plane in env.planes:
         # a capsule's distance to a plane is the smaller of its two end spheres':
         # one row per end is exact and also holds when the capsule turns
-        ends = caps.reshape(2 * k, 3)
-        d_end = ends @ plane.normal + plane.offset_m - np.repeat(radii, 2)
-        excl = np.isin(np.repeat(model.capsule_links, 2), plane.exclude_links)
-        d_end = np.where(excl, np.inf, d_end)
-        if d_end.size and np.min(d_end) < min_d:
-            min_d = float(np.min(d_end))
-            near_n = np.array(plane.normal)
-        for e in np.flatnonzero(d_end < gm):
-            c = e // 2
-            labels.append(f"{cap_names[c]}.{'ab'[e % 2]}:{plane.name}")
-            kinds.append(KIND_PLANE)
-            dists.append(float(d_end[e]))
-            dmins.append(cfg.clearance_m)
+        d_end = ends @ plane.normal + plane.offset_m - tb.end_radii
+        d_end[tb.excluded_ends(plane.exclude_links)] = np.inf
+        if d_end.size:
+            dm_plane = float(d_end.min())
+            if dm_plane < min_d:
+                min_d = dm_plane
+                near_n = np.array(plane.normal)
+        e = np.flatnonzero(d_end < gm)
+        if e.size:
+            names = tb.end_names
+            labels += [f"{names[i]}:{plane.name}" for i in e.tolist()]
+            kinds.append(np.full(e.size, KIND_PLANE, dtype=np.int8))
+            dists.append(d_end[e])
+            dmins.append(np.full(e.size, cfg.clearance_m))
             pts.append(ends[e])
-            plinks.append(int(model.capsule_links[c]))
-            nrms.append(plane.normal)
+            plinks.append(tb.end_links[e])
+            nrms.append(np.broadcast_to(plane.normal, (e.size, 3)))
 
-    n_obs = len(labels)
-    rows = np.zeros((n_obs, n))
-    if n_obs:
-        jp = _linear_jacobians(
-            model, frames, np.array(plinks, dtype=np.int64), np.array(pts)
+    if pts:
+        normal3 = np.concatenate(nrms) if len(nrms) > 1 else np.array(nrms[0])
+        # a = J_pᵀ n (eq. 3.6, 3.8), without forming the (r, 3, n) Jacobians
+        rows = _rows_along(
+            model, frames, np.concatenate(plinks), np.concatenate(pts), normal3, kin.axes
         )
-        normal3 = np.array(nrms)
-        rows = np.einsum("kj,kjn->kn", normal3, jp)  # a = J_pᵀ n (eq. 3.6, 3.8)
     else:
+        rows = np.zeros((0, n))
         normal3 = np.zeros((0, 3))
     extra_rows: list[np.ndarray] = []
 
     if with_limits:
-        lo, hi = model.lower_rad, model.upper_rad
-        for j in range(n):
-            for d, sgn, side in (
-                (q[j] - lo[j], 1.0, "lower"),
-                (hi[j] - q[j], -1.0, "upper"),
-            ):
-                if np.isfinite(d) and d < cfg.joint_margin_rad + cfg.joint_gather_rad:
-                    labels.append(f"{model.joint_names[j]}:{side}")
-                    kinds.append(KIND_JOINT)
-                    dists.append(float(d))
-                    dmins.append(cfg.joint_margin_rad)
-                    r = np.zeros(n)
-                    r[j] = sgn
-                    extra_rows.append(r)
+        thresh = cfg.joint_margin_rad + cfg.joint_gather_rad
+        # (lower_j, upper_j) interleaved; infinite limits never pass the test
+        d_lim = np.stack((q - model.lower_rad, model.upper_rad - q), axis=1).ravel()
+        idx = np.flatnonzero(d_lim < thresh)
+        if idx.size:
+            labels += [tb.joint_labels[i] for i in idx.tolist()]
+            kinds.append(np.full(idx.size, KIND_JOINT, dtype=np.int8))
+            dists.append(d_lim[idx])
+            dmins.append(np.full(idx.size, cfg.joint_margin_rad))
+            r = np.zeros((idx.size, n))
+            r[np.arange(idx.size), idx // 2] = tb.joint_sign[idx]
+            extra_rows.append(r)
         smin = dict(cfg.singularity_min)
         if model.singularities and smin:
-            for s in singularity_states(model, q, frames, kin.jac):
-                if s.name not in smin:
-                    continue
-                d = abs(s.measure)
-                if d < smin[s.name] + cfg.singularity_gather:
-                    sgn = 1.0 if s.measure >= 0 else -1.0
-                    labels.append(f"singularity:{s.name}")
-                    kinds.append(KIND_SINGULAR)
-                    dists.append(d)
-                    dmins.append(smin[s.name])
-                    extra_rows.append(sgn * s.gradient)
+            ranges = {name: v + cfg.singularity_gather for name, v in smin.items()}
+            fam = singularity_gradients(model, frames, ranges)
+            if fam:
+                labels += [f"singularity:{name}" for name, _, _ in fam]
+                kinds.append(np.full(len(fam), KIND_SINGULAR, dtype=np.int8))
+                dists.append(np.array([abs(m) for _, m, _ in fam]))
+                dmins.append(np.array([smin[name] for name, _, _ in fam]))
+                extra_rows.append(
+                    np.array([g if m >= 0 else -g for _, m, g in fam]).reshape(-1, n)
+                )
     if extra_rows:
-        rows = np.vstack((rows, np.array(extra_rows)))
-        normal3 = np.vstack((normal3, np.full((len(extra_rows), 3), np.nan)))
+        extra = np.concatenate(extra_rows)
+        rows = np.concatenate((rows, extra))
+        normal3 = np.concatenate((normal3, np.full((len(extra), 3), np.nan)))
 
-    tool = frames[-1, :3, :3] @ model.tool_transform[:3, 3] + frames[-1, :3, 3]
     zrows: list[np.ndarray] = []
     zlabels: list[str] = []
-    for zone in env.zones:
-        if np.all(tool >= zone.lo) and np.all(tool <= zone.hi):
-            zrows.append(zone.normals)
-            zlabels.extend(f"{zone.name}[{i}]" for i in range(len(zone.normals)))
+    if env.zones:
+        tool = frames[-1, :3, :3] @ model.tool_transform[:3, 3] + frames[-1, :3, 3]
+        for zone in env.zones:
+            if np.all(tool >= zone.lo) and np.all(tool <= zone.hi):
+                zrows.append(zone.normals)
+                zlabels.extend(f"{zone.name}[{i}]" for i in range(len(zone.normals)))
     zone_rows = np.vstack(zrows) if zrows else np.zeros((0, 6))
     return Limitations(
         labels=tuple(labels),
-        kind=np.array(kinds, dtype=np.int8),
-        dist=np.array(dists, dtype=np.float64),
-        dmin=np.array(dmins, dtype=np.float64),
+        kind=np.concatenate(kinds) if kinds else np.zeros(0, dtype=np.int8),
+        dist=np.concatenate(dists) if dists else np.zeros(0),
+        dmin=np.concatenate(dmins) if dmins else np.zeros(0),
         rows_q=rows,
         normal3=normal3,
         zone_rows=zone_rows,

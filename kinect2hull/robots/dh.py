@@ -179,6 +179,7 @@ class RobotModel:
     has_prismatic: bool = field(init=False, repr=False)
     geometry_links: np.ndarray = field(init=False, repr=False)
     geometry_local_m: np.ndarray = field(init=False, repr=False)
+    _link_weight: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.dh)
@@ -239,6 +240,9 @@ class RobotModel:
             _readonly([r.joint_type == "prismatic" for r in self.dh], bool),
         )
         set_(self, "theta_offset", _readonly([r.theta_offset_rad for r in self.dh]))
+        # (n+1, n): row L holds sign_j where joint j+1 moves link L (j < L), else 0
+        lw = (np.arange(n)[None, :] < np.arange(n + 1)[:, None]) * self.sign[None, :]
+        set_(self, "_link_weight", _readonly(lw))
 
         for c in self.capsules:
             if not 0 <= c.link <= n or not c.radius_m > 0:
@@ -416,22 +420,67 @@ _SKEW[[5, 6, 1], [0, 1, 2]] = -1.0
 _SKEW.setflags(write=False)
 
 
+# a × b = a[_C1] * b[_C2] - a[_C2] * b[_C1] (component permutations)
+_C1 = np.array([1, 2, 0])
+_C2 = np.array([2, 0, 1])
+_C1.setflags(write=False)
+_C2.setflags(write=False)
+
+
+def _joint_axes(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unchecked: (z, o, z × o), each (n, 3): axis, a point on it and their cross
+    product for every joint (joint j+1 turns about z of frame j through its origin).
+
+    Depends on the frames only, so a cycle computes it once and hands it to every
+    `_linear_jacobians` call (the `axes` argument)."""
+    z = frames[:-1, :3, 2]
+    o = frames[:-1, :3, 3]
+    zxo = z[:, _C1] * o[:, _C2] - z[:, _C2] * o[:, _C1]
+    return z, o, zxo
+
+
 def _linear_jacobians(
-    model: RobotModel, frames: np.ndarray, li: np.ndarray, pts: np.ndarray
+    model: RobotModel,
+    frames: np.ndarray,
+    li: np.ndarray,
+    pts: np.ndarray,
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """Unchecked: (m, 3, n) Jacobians of base-frame points rigid with links li."""
-    n = model.n_joints
-    z = frames[:-1, :3, 2]  # (n, 3) axis of joint j+1
-    o = frames[:-1, :3, 3]  # (n, 3) a point on it
-    skews = (z @ _SKEW.T).reshape(3 * n, 3)  # rows: skew(z_j) stacked over j
-    zxo = (skews @ o.T).reshape(n, 3, n)[np.arange(n), :, np.arange(n)]  # z_j × o_j
-    # z_j × (p - o_j) = z_j × p - z_j × o_j, for all points and joints in one product
-    cols = (skews @ pts.T).reshape(n, 3, -1).transpose(2, 1, 0) - zxo.T[None]
+    """Unchecked: (m, 3, n) Jacobians of base-frame points rigid with links li.
+
+    axes : optional `_joint_axes(frames)` to reuse within one cycle.
+    """
+    z, _, zxo = _joint_axes(frames) if axes is None else axes
+    m = pts.shape[0]
+    # column j = z_j × (p - o_j) = -(p × z_j + z_j × o_j); p × z_j = skew(p) z_j for
+    # all points and joints in one batched product
+    pxz = (pts @ _SKEW.T).reshape(m, 3, 3) @ z.T  # (m, 3, n)
+    cols = -(pxz + zxo.T[None])
     if model.has_prismatic:
         cols = np.where(model.prismatic[None, None, :], z.T[None], cols)
-    # joint j+1 moves link li iff j < li
-    weight = (np.arange(n)[None, :] < li[:, None]) * model.sign[None, :]
-    return cols * weight[:, None, :]
+    # joint j+1 moves link li iff j < li; the sign of q_j enters every column
+    return cols * model._link_weight[li][:, None, :]
+
+
+def _rows_along(
+    model: RobotModel,
+    frames: np.ndarray,
+    li: np.ndarray,
+    pts: np.ndarray,
+    dirs: np.ndarray,
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Unchecked: (m, n) rows dirs_k · J_p_k (the rate of p_k along dirs_k per q̇).
+
+    Same as `einsum("kj,kjn->kn", dirs, _linear_jacobians(...))` without the (m, 3, n)
+    intermediate: (z_j × (p - o_j)) · d = z_j · (p × d) - d · (z_j × o_j).
+    """
+    z, _, zxo = _joint_axes(frames) if axes is None else axes
+    pxd = pts[:, _C1] * dirs[:, _C2] - pts[:, _C2] * dirs[:, _C1]
+    rows = pxd @ z.T - dirs @ zxo.T
+    if model.has_prismatic:
+        rows = np.where(model.prismatic[None, :], dirs @ z.T, rows)
+    return rows * model._link_weight[li]
 
 
 def points_positions(
@@ -511,15 +560,23 @@ def jacobian(model: RobotModel, q: Any, frames: np.ndarray | None = None) -> np.
     """
     if frames is None:
         frames = forward_kinematics(model, q)
+    return _jacobian(model, frames)
+
+
+def _jacobian(
+    model: RobotModel,
+    frames: np.ndarray,
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Unchecked `jacobian` from frames (axes: optional `_joint_axes(frames)`)."""
     tool = frames[-1, :3, :3] @ model.tool_transform[:3, 3] + frames[-1, :3, 3]
-    jv = _linear_jacobians(model, frames, np.array([model.n_joints]), tool[None])[0]
+    jv = _linear_jacobians(model, frames, np.array([model.n_joints]), tool[None], axes)
+    z = frames[:-1, :3, 2] if axes is None else axes[0]
     if model.has_prismatic:
-        jw = np.where(
-            model.prismatic[:, None], 0.0, frames[:-1, :3, 2] * model.sign[:, None]
-        ).T
+        jw = np.where(model.prismatic[:, None], 0.0, z * model.sign[:, None]).T
     else:
-        jw = (frames[:-1, :3, 2] * model.sign[:, None]).T
-    return np.concatenate((jv, jw))
+        jw = (z * model.sign[:, None]).T
+    return np.concatenate((jv[0], jw))
 
 
 def point_twist_jacobian(

@@ -23,12 +23,14 @@ three measures (checked in tests), so each family is an exact rank loss there.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .dh import RobotModel, _linear_jacobians, check_q, forward_kinematics, jacobian
+from .dh import RobotModel, SingularitySpec, check_q, forward_kinematics, jacobian
 
 #: |Jθ̇| below this (m/s or rad/s per rad/s) leaves the normal of eq. 3.1 undefined;
 #: it is then returned as zeros. Far below any real link-length × joint-rate product.
@@ -89,67 +91,132 @@ class SingularityState:
     normal: np.ndarray
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~10x more than this for one pair of 3-vectors
-    return np.array(
-        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+# The measures work on a handful of 3-vectors: plain Python floats (one .tolist() of
+# the frames) cost a fraction of the numpy calls they replace (~1 µs each).
+def _cross(a, b):
+    return (
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
     )
 
 
-def _axes(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # joint j (1-based) turns about z of frame j-1, through that frame's origin
-    return frames[:-1, :3, 2], frames[:-1, :3, 3]
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _point(frames: np.ndarray, link: int, p: tuple[float, float, float]) -> np.ndarray:
-    return frames[link, :3, :3] @ np.asarray(p, dtype=np.float64) + frames[link, :3, 3]
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-def _wrist(model: RobotModel, frames: np.ndarray, joints: tuple[int, ...]):
-    z, _ = _axes(frames)
+def _axis(fl, j: int):
+    # joint j (0-based) turns about z of frame j, through that frame's origin
+    f = fl[j]
+    return (f[0][2], f[1][2], f[2][2])
+
+
+def _origin(fl, j: int):
+    f = fl[j]
+    return (f[0][3], f[1][3], f[2][3])
+
+
+def _point(fl, link: int, p: tuple[float, float, float]):
+    r0, r1, r2 = fl[link][:3]
+    return (
+        r0[0] * p[0] + r0[1] * p[1] + r0[2] * p[2] + r0[3],
+        r1[0] * p[0] + r1[1] * p[1] + r1[2] * p[2] + r1[3],
+        r2[0] * p[0] + r2[1] * p[1] + r2[2] * p[2] + r2[3],
+    )
+
+
+def _wrist(model: RobotModel, fl, joints: tuple[int, ...], want_grad: bool):
     a, b, c = (j - 1 for j in joints)
-    za, zb, zc = z[a], z[b], z[c]
-    measure = float(np.dot(_cross(za, zc), zb))
-    grad = np.zeros(model.n_joints)
+    za, zb, zc = _axis(fl, a), _axis(fl, b), _axis(fl, c)
+    measure = _dot(_cross(za, zc), zb)
+    if not want_grad:
+        return measure, None, b
     # only joint b changes the angle between axes a and c: dz_c/dθ_b = z_b × z_c
-    grad[b] = float(np.dot(_cross(za, _cross(zb, zc)), zb)) * model.sign[b]
-    return measure, grad, b
+    return measure, {b: _dot(_cross(za, _cross(zb, zc)), zb) * model.sign[b]}, b
 
 
-def _elbow(model: RobotModel, frames: np.ndarray, joints: tuple[int, ...], points):
-    z, _ = _axes(frames)
+def _elbow(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad: bool):
     j = joints[0] - 1
-    axis = z[j]
-    s, e, w = (_point(frames, link, p) for link, p in points)
-    u = e - s
-    v = w - e
-    u = u - np.dot(u, axis) * axis
-    v = v - np.dot(v, axis) * axis
-    nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+    axis = _axis(fl, j)
+    s, e, w = (_point(fl, link, p) for link, p in points)
+    u = _sub(e, s)
+    v = _sub(w, e)
+    du, dv = _dot(u, axis), _dot(v, axis)
+    u = (u[0] - du * axis[0], u[1] - du * axis[1], u[2] - du * axis[2])
+    v = (v[0] - dv * axis[0], v[1] - dv * axis[1], v[2] - dv * axis[2])
+    nu, nv = math.sqrt(_dot(u, u)), math.sqrt(_dot(v, v))
     if nu == 0 or nv == 0:
         raise ValueError(f"{model.name} elbow measure: a projected arm segment is zero")
-    sin_phi = float(np.dot(_cross(u, v), axis) / (nu * nv))
-    cos_phi = float(np.dot(u, v) / (nu * nv))
-    grad = np.zeros(model.n_joints)
-    grad[j] = cos_phi * model.sign[j]  # joint j turns v about the axis by dθ_j
-    return sin_phi, grad, j
+    sin_phi = _dot(_cross(u, v), axis) / (nu * nv)
+    if not want_grad:
+        return sin_phi, None, j
+    cos_phi = _dot(u, v) / (nu * nv)
+    return sin_phi, {j: cos_phi * model.sign[j]}, j  # joint j turns v by dθ_j
 
 
-def _shoulder(model: RobotModel, q, frames: np.ndarray, joints: tuple[int, ...], points):
-    z, o = _axes(frames)
+def _shoulder(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad: bool):
     j1, j2 = (j - 1 for j in joints)
-    n = _cross(z[j1], z[j2])
-    norm = np.linalg.norm(n)
+    n = _cross(_axis(fl, j1), _axis(fl, j2))
+    norm = math.sqrt(_dot(n, n))
     if norm < 1e-9:
         raise ValueError(f"{model.name} shoulder measure: axes of joints 1, 2 parallel")
-    n /= norm
+    n = (n[0] / norm, n[1] / norm, n[2] / norm)
     link, p = points[0]
-    w = _point(frames, link, p)
-    measure = float(np.dot(n, w - o[j1]))
-    jw = _linear_jacobians(model, frames, np.array([link]), w[None])[0]
-    grad = n @ jw
-    grad[: j1 + 1] = 0.0  # joint 1 turns n and w together: the measure is invariant
+    w = _point(fl, link, p)
+    measure = _dot(n, _sub(w, _origin(fl, j1)))
+    if not want_grad:
+        return measure, None, j2
+    # d measure / dq_j = n · J_w[:, j] = sign_j n · (z_j × (w - o_j)) for the joints
+    # that move w (j < link); joint 1 turns n and w together: the measure is
+    # invariant, so joints up to j1 contribute nothing
+    grad = {
+        j: _dot(n, _cross(_axis(fl, j), _sub(w, _origin(fl, j)))) * model.sign[j]
+        for j in range(j1 + 1, min(link, model.n_joints))
+    }
     return measure, grad, j2
+
+
+def _evaluate(model: RobotModel, fl, spec: SingularitySpec, want_grad: bool):
+    if spec.kind == "wrist":
+        return _wrist(model, fl, spec.joints, want_grad)
+    if spec.kind == "elbow":
+        return _elbow(model, fl, spec.joints, spec.points, want_grad)
+    if spec.kind == "shoulder":
+        return _shoulder(model, fl, spec.joints, spec.points, want_grad)
+    raise ValueError(f"{model.name}: unknown singularity kind {spec.kind!r}")
+
+
+def _dense(n: int, grad: dict[int, float]) -> np.ndarray:
+    out = np.zeros(n)
+    for j, g in grad.items():
+        out[j] = g
+    return out
+
+
+def singularity_gradients(
+    model: RobotModel, frames: np.ndarray, ranges: Mapping[str, float]
+) -> tuple[tuple[str, float, np.ndarray], ...]:
+    """(name, measure, gradient (n,)) of the families with |measure| < ranges[name].
+
+    The controllers' per-cycle call: frames (n+1, 4, 4) from `forward_kinematics`;
+    families not in `ranges` are skipped, and a gradient is only formed for a family
+    whose (cheap) measure is within its range. Same values as `singularity_states`.
+    """
+    fl = frames.tolist()
+    out = []
+    for spec in model.singularities:
+        top = ranges.get(spec.name)
+        if top is None:
+            continue
+        measure, _, _ = _evaluate(model, fl, spec, False)
+        if abs(measure) < top:
+            _, grad, _ = _evaluate(model, fl, spec, True)
+            out.append((spec.name, measure, _dense(model.n_joints, grad)))
+    return tuple(out)
 
 
 def singularity_states(
@@ -168,24 +235,20 @@ def singularity_states(
         frames = forward_kinematics(model, q)
     if jac is None:
         jac = jacobian(model, q, frames)
+    fl = frames.tolist()
+    n = model.n_joints
     out = []
     for spec in model.singularities:
-        if spec.kind == "wrist":
-            measure, grad, joint = _wrist(model, frames, spec.joints)
-        elif spec.kind == "elbow":
-            measure, grad, joint = _elbow(model, frames, spec.joints, spec.points)
-        elif spec.kind == "shoulder":
-            measure, grad, joint = _shoulder(model, q, frames, spec.joints, spec.points)
-        else:
-            raise ValueError(f"{model.name}: unknown singularity kind {spec.kind!r}")
-        gnorm = np.linalg.norm(grad)
+        measure, gdict, joint = _evaluate(model, fl, spec, True)
+        grad = _dense(n, gdict)
+        gnorm = math.sqrt(sum(g * g for g in gdict.values()))
         if gnorm > 1e-12:
             qdot = -np.sign(measure) * grad / gnorm if measure != 0 else grad / gnorm
         else:
-            qdot = np.zeros(model.n_joints)
+            qdot = np.zeros(n)
             qdot[joint] = 1.0
         v = jac @ qdot  # eq. 3.1
-        vn = np.linalg.norm(v)
+        vn = math.sqrt(float(v @ v))
         normal = v / vn if vn >= NORMAL_EPS else np.zeros(6)
         out.append(
             SingularityState(
