@@ -24,12 +24,82 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .constants import INSIDE_TOL_M
 from .errors import DataError
-from .hulls import Hull, dedup_planes, hull_from_points
+from .constants import PLANE_DEDUP_DECIMALS
+from .hulls import Hull, _orient_faces, _volume_and_centroid, dedup_planes
 from .validate import check_points
 
 #: Qhull options for halfspace intersection: "QJ" is not used because joggling moves
 #: planes; the intersection vertices are exact up to float rounding (~1e-15 m).
 _HS_OPTIONS = "Qt"
+
+
+def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows of (m, c) `key` in order of first occurrence.
+
+    Returns `first` (u,) int64, the index of each distinct row's first occurrence,
+    increasing, and `group` (m,) int64, the position in `first` of each row's value.
+    The same grouping as np.unique(key, axis=0, return_index=True,
+    return_inverse=True), by one lexsort instead of a structured-dtype sort (that
+    call costs ~0.3 ms per hull, a tenth of a hull's budget).
+    """
+    m = len(key)
+    order = np.lexsort(key.T[::-1])  # stable: equal rows keep their input order
+    ks = key[order]
+    new = np.ones(m, dtype=bool)
+    new[1:] = np.any(ks[1:] != ks[:-1], axis=1)
+    gid_sorted = np.cumsum(new) - 1  # group of each sorted row
+    first_of_group = order[new]  # first occurrence of each group (stable sort)
+    rank = np.argsort(np.argsort(first_of_group, kind="stable"), kind="stable")
+    group = np.zeros(m, dtype=np.int64)
+    group[order] = rank[gid_sorted]
+    return np.sort(first_of_group), group
+
+
+def hull_of_qhull(
+    pts: np.ndarray,
+    ch: ConvexHull,
+    hull_id: str,
+    object_index: int,
+    n_points: int,
+    meta: dict,
+) -> Hull:
+    """`Hull` from an already computed `ConvexHull` of (n, 3) `pts`.
+
+    The same result as `hulls.hull_from_points(pts[ch.vertices], ...)` (vertices in
+    the order of `ch.vertices`, outward faces, planes deduplicated as
+    `hulls.dedup_planes`) without running Qhull a second time on the vertices.
+    """
+    vidx = ch.vertices
+    remap = -np.ones(len(pts), dtype=np.int64)
+    remap[vidx] = np.arange(len(vidx))
+    vertices = pts[vidx]
+    faces = _orient_faces(
+        vertices, remap[ch.simplices].astype(np.int64), vertices.mean(axis=0)
+    )
+    eq = ch.equations
+    first, _ = _unique_rows(np.round(eq, PLANE_DEDUP_DECIMALS))
+    vol, cen = _volume_and_centroid(vertices, faces)
+    return Hull(
+        id=hull_id,
+        object=int(object_index),
+        vertices=vertices,
+        faces=faces,
+        planes=eq[first],
+        centroid=cen,
+        volume_m3=vol,
+        n_points=int(n_points),
+        meta=dict(meta),
+    )
+
+
+def _qhull(pts: np.ndarray, hull_id: str) -> ConvexHull:
+    try:
+        return ConvexHull(pts)
+    except QhullError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "degenerate"
+        raise DataError(
+            f"hull {hull_id}: points are degenerate (flat or collinear): {first}"
+        ) from None
 
 
 def _facet_areas(ch: ConvexHull) -> np.ndarray:
@@ -54,10 +124,10 @@ def select_normals(normals: np.ndarray, weights: np.ndarray, k: int) -> np.ndarr
     chosen = np.zeros(k, dtype=np.int64)
     chosen[0] = int(np.argmax(weights))
     best_cos = normals @ normals[chosen[0]]
+    tie = 1e-9 * weights / max(float(weights.max()), 1e-300)
     for i in range(1, k):
         # farthest in angle = smallest max-cosine; ties broken by larger weight
-        score = best_cos - 1e-9 * weights / max(float(weights.max()), 1e-300)
-        nxt = int(np.argmin(score))
+        nxt = int(np.argmin(best_cos - tie))
         chosen[i] = nxt
         best_cos = np.maximum(best_cos, normals @ normals[nxt])
     return chosen
@@ -106,29 +176,20 @@ def bounded_hull(
         raise DataError(f"hull {hull_id}: max_vertices must be >= 4, got {max_vertices}")
     if len(pts) < 4:
         raise DataError(f"hull {hull_id}: needs at least 4 points, got {len(pts)}")
-    try:
-        ch = ConvexHull(pts)
-    except QhullError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "degenerate"
-        raise DataError(
-            f"hull {hull_id}: points are degenerate (flat or collinear): {first}"
-        ) from None
+    ch = _qhull(pts, hull_id)
     hv = pts[ch.vertices]
     meta = dict(meta or {})
     npts = int(len(pts) if n_points is None else n_points)
     if margin_m <= 0.0 and len(hv) <= max_vertices:
         meta["vertex_capped"] = False
-        return hull_from_points(hv, hull_id, object_index, n_points=npts, meta=meta)
+        return hull_of_qhull(pts, ch, hull_id, object_index, npts, meta)
     normals = ch.equations[:, :3]
     areas = _facet_areas(ch)
-    # merge coplanar facets (triangles of one flat side) before choosing, summing area
-    key = np.round(ch.equations, 7)
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    order = np.argsort(first)  # order of first occurrence: deterministic
-    rank = np.argsort(order)  # inverse permutation
-    uniq_normals = normals[first[order]]
-    uniq_area = np.bincount(rank[inv], weights=areas, minlength=len(order))
+    # merge coplanar facets (triangles of one flat side) before choosing, summing area;
+    # distinct planes in order of first occurrence: deterministic
+    first, group = _unique_rows(np.round(ch.equations, 7))
+    uniq_normals = normals[first]
+    uniq_area = np.bincount(group, weights=areas, minlength=len(first))
     f_max = (max_vertices + 4) // 2
     capped = len(uniq_normals) > f_max
     sel = select_normals(uniq_normals, uniq_area, f_max)
@@ -147,7 +208,9 @@ def bounded_hull(
         planes = np.vstack([planes[:keep], extra])
         verts = polytope_from_planes(planes, interior)
         capped = True
-    out = hull_from_points(verts, hull_id, object_index, n_points=npts, meta=meta)
+    out = hull_of_qhull(
+        verts, _qhull(verts, hull_id), hull_id, object_index, npts, meta
+    )
     if len(out.vertices) > max_vertices:  # degenerate vertices split by rounding
         raise DataError(
             f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(out.vertices)})"

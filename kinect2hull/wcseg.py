@@ -99,6 +99,49 @@ def kinect_sigma_z_m(z_m: np.ndarray) -> np.ndarray:
     return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2
 
 
+def smallest_eigenvectors(cov: np.ndarray) -> np.ndarray:
+    """(n, 3) unit eigenvector of the smallest eigenvalue of each (n, 3, 3) symmetric
+    positive semi-definite matrix (sign arbitrary).
+
+    Closed form instead of a LAPACK call per matrix (np.linalg.eigh on a stack of 3x3
+    matrices costs ~2 us each, the largest part of the normal fit): the smallest
+    eigenvalue by the trigonometric solution of the characteristic cubic (Smith 1961),
+    then the eigenvector as the largest cross product of two rows of A - lambda I
+    (that null space is one-dimensional when the eigenvalue is simple). Matrices whose
+    smallest eigenvalue is (nearly) repeated or that are (nearly) isotropic go to eigh.
+    """
+    a00, a11, a22 = cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2]
+    a01, a02, a12 = cov[:, 0, 1], cov[:, 0, 2], cov[:, 1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0)
+    ps = np.where(p > 0, p, 1.0)
+    det = (
+        b00 * (b11 * b22 - a12 * a12)
+        - a01 * (a01 * b22 - a12 * a02)
+        + a02 * (a01 * a12 - b11 * a02)
+    ) / (ps * ps * ps)
+    phi = np.arccos(np.clip(0.5 * det, -1.0, 1.0)) / 3.0
+    lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)  # smallest root
+    r0 = np.stack([a00 - lam, a01, a02], axis=1)
+    r1 = np.stack([a01, a11 - lam, a12], axis=1)
+    r2 = np.stack([a02, a12, a22 - lam], axis=1)
+    c = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=1)
+    c2 = np.einsum("nki,nki->nk", c, c)
+    best = np.argmax(c2, axis=1)
+    rows = np.arange(len(cov))
+    v = c[rows, best]
+    vn2 = c2[rows, best]
+    # simple eigenvalue: |cross| ~ (gap * scale); repeated/isotropic: ~ 0 -> eigh
+    scale2 = (6.0 * p * p) ** 2
+    bad = ~(vn2 > 1e-10 * scale2) | ~(p > 1e-300)
+    out = v / np.sqrt(np.where(bad, 1.0, vn2))[:, None]
+    if np.any(bad):
+        out[bad] = np.linalg.eigh(cov[bad])[1][:, :, 0]
+    return out
+
+
 def smooth_and_normals(
     surface: np.ndarray, eye: np.ndarray, k: int
 ) -> tuple[np.ndarray, np.ndarray, cKDTree]:
@@ -116,9 +159,8 @@ def smooth_and_normals(
     q = surface[nb]  # (n, k, 3)
     c = q.mean(axis=1)
     d = q - c[:, None, :]
-    cov = np.einsum("nki,nkj->nij", d, d)
-    _, vecs = np.linalg.eigh(cov)
-    n = vecs[:, :, 0]
+    cov = np.matmul(d.transpose(0, 2, 1), d)
+    n = smallest_eigenvectors(cov)
     flip = np.einsum("ij,ij->i", n, eye - c) < 0
     n[flip] *= -1.0
     return c, n, tree
@@ -133,6 +175,16 @@ def farthest_point_sample(
         return np.arange(n, dtype=np.int64)
     idx = np.zeros(m, dtype=np.int64)
     idx[0] = int(rng.integers(n))
+    if n <= 2048:
+        # all squared distances at once (n <= 2048: <= 32 MB), then the loop is only
+        # a minimum and an argmax per sample; same sums as the row-wise form below
+        dd = [points[:, None, j] - points[None, :, j] for j in range(3)]
+        d_all = dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]
+        d2 = d_all[idx[0]].copy()
+        for i in range(1, m):
+            idx[i] = int(np.argmax(d2))
+            np.minimum(d2, d_all[idx[i]], out=d2)
+        return idx
     d2 = np.sum((points - points[idx[0]]) ** 2, axis=1)
     for i in range(1, m):
         idx[i] = int(np.argmax(d2))
@@ -161,8 +213,8 @@ class _NearestLookup:
         ijk = self._ijk(surface)
         owner = -np.ones(tuple(shape), dtype=np.int64)
         owner[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = np.arange(len(surface))
-        _, ind = distance_transform_edt(
-            owner < 0, return_distances=True, return_indices=True
+        ind = distance_transform_edt(
+            owner < 0, return_distances=False, return_indices=True
         )
         self.table = owner[ind[0], ind[1], ind[2]]
 
@@ -437,8 +489,11 @@ def wcseg(
         min_size = max(int(np.ceil(p.min_part_fraction * m)), 2)
         lab_s = spectral_clusters(vis, p.tau, min_size, p.n_clusters_max)
         lab_s = merge_weakly_convex(vis, lab_s, p.tau, p.min_part_fraction)
-    _, nearest = cKDTree(samples).query(pts, workers=1)
-    labels = lab_s[nearest]
+    if m and int(lab_s.max()) == 0:  # one part: every point's label is 0
+        labels = np.zeros(n, dtype=np.int64)
+    else:
+        _, nearest = cKDTree(samples).query(pts, workers=1)
+        labels = lab_s[nearest]
     return WcsegResult(
         labels=labels.astype(np.int64),
         n_parts=int(lab_s.max()) + 1 if m else 0,
