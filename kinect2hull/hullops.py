@@ -22,9 +22,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from .constants import INSIDE_TOL_M
+from .constants import INSIDE_TOL_M, PLANE_DEDUP_DECIMALS
 from .errors import DataError
-from .constants import PLANE_DEDUP_DECIMALS
 from .hulls import Hull, _orient_faces, _volume_and_centroid, dedup_planes
 from .validate import check_points
 
@@ -208,9 +207,7 @@ def bounded_hull(
         planes = np.vstack([planes[:keep], extra])
         verts = polytope_from_planes(planes, interior)
         capped = True
-    out = hull_of_qhull(
-        verts, _qhull(verts, hull_id), hull_id, object_index, npts, meta
-    )
+    out = hull_of_qhull(verts, _qhull(verts, hull_id), hull_id, object_index, npts, meta)
     if len(out.vertices) > max_vertices:  # degenerate vertices split by rounding
         raise DataError(
             f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(out.vertices)})"
