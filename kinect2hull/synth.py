@@ -196,6 +196,17 @@ def _cast(rs, origins: np.ndarray, dirs: np.ndarray) -> dict:
     return {k: v.numpy() for k, v in ans.items()}
 
 
+def _cast_view(rs, origin: np.ndarray, dirs_w: np.ndarray):
+    """Cast camera rays: (t, normals, geometry ids, hit mask, directions, incidence)."""
+    ans = _cast(rs, origin, dirs_w)
+    t = ans["t_hit"].astype(np.float64)
+    normals = ans["primitive_normals"].astype(np.float64)
+    gid = ans["geometry_ids"].astype(np.int64)
+    unit = dirs_w / np.linalg.norm(dirs_w, axis=1, keepdims=True)
+    theta = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", normals, unit)), 0.0, 1.0))
+    return t, normals, gid, np.isfinite(t), dirs_w, theta
+
+
 @dataclass(frozen=True)
 class Render:
     """A simulated frame: raw depth (h, w) uint16, colour (h, w, 3) uint8, the camera,
@@ -217,37 +228,17 @@ def render(scene: Scene, cfg: SynthConfig, rng: np.random.Generator) -> Render:
     h, w = cam.height, cam.width
     rs = _raycaster(scene)
     rays_cam = cam.ray_directions().reshape(-1, 3)
-    if cfg.noise:
-        # lateral jitter is applied after the first hit, when the incidence is known
-        pass
     rot = cam.camera2world[:3, :3]
     origin = np.broadcast_to(cam.center_world, (h * w, 3))
-    ans = _cast(rs, origin, rays_cam @ rot.T)
-    t = ans["t_hit"].astype(np.float64)
-    normals = ans["primitive_normals"].astype(np.float64)
-    gid = ans["geometry_ids"].astype(np.int64)
-    hit = np.isfinite(t)
-    dirs_w = rays_cam @ rot.T
-    unit = dirs_w / np.linalg.norm(dirs_w, axis=1, keepdims=True)
-    cos_inc = np.abs(np.einsum("ij,ij->i", normals, unit))
-    theta = np.arccos(np.clip(cos_inc, 0.0, 1.0))
+    t, normals, gid, hit, dirs_w, theta = _cast_view(rs, origin, rays_cam @ rot.T)
     if cfg.noise:
-        # lateral noise: re-cast through a jittered pixel position
+        # lateral noise: re-cast through a pixel position jittered by sigma_L(theta),
+        # the incidence of the first cast
         sl = lateral_sigma_px(theta)
-        du = rng.normal(0.0, 1.0, h * w) * sl * 0.5
-        dv = rng.normal(0.0, 1.0, h * w) * sl * 0.5
         rj = rays_cam.copy()
-        rj[:, 0] += du / cam.fx
-        rj[:, 1] += dv / cam.fy
-        ans = _cast(rs, origin, rj @ rot.T)
-        t = ans["t_hit"].astype(np.float64)
-        normals = ans["primitive_normals"].astype(np.float64)
-        gid = ans["geometry_ids"].astype(np.int64)
-        hit = np.isfinite(t)
-        dirs_w = rj @ rot.T
-        unit = dirs_w / np.linalg.norm(dirs_w, axis=1, keepdims=True)
-        cos_inc = np.abs(np.einsum("ij,ij->i", normals, unit))
-        theta = np.arccos(np.clip(cos_inc, 0.0, 1.0))
+        rj[:, 0] += rng.normal(0.0, 1.0, h * w) * sl * 0.5 / cam.fx
+        rj[:, 1] += rng.normal(0.0, 1.0, h * w) * sl * 0.5 / cam.fy
+        t, normals, gid, hit, dirs_w, theta = _cast_view(rs, origin, rj @ rot.T)
     z = np.where(hit, t, 0.0)  # rays have z = 1 in the camera frame, so t is depth
     hit_points = origin + dirs_w * np.where(hit, t, 0.0)[:, None]
     if cfg.noise:

@@ -67,6 +67,24 @@ def dumps_json(obj: Any) -> str:
     return json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n"
 
 
+def read_json_document(path: str | Path, schema: str) -> dict:
+    """Read a JSON object whose "schema" field must equal `schema`; DataError naming the
+    file when it is missing, unreadable, not JSON, or of another schema."""
+    from ..errors import DataError
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataError(f"{path}: not a readable JSON file ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("schema") != schema:
+        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise DataError(f"{path}: expected schema {schema!r}, got {got!r}")
+    return doc
+
+
 def write_json_atomic(path: str | Path, obj: Any) -> Path:
     """Write `obj` as deterministic JSON to `path` atomically."""
     return write_text_atomic(path, dumps_json(obj))

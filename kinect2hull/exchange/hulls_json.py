@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..hulls import Hull
-from .atomic import write_json_atomic
+from .atomic import read_json_document, write_json_atomic
 
 SCHEMA = "kinect2hull.hulls/1"
 
@@ -86,15 +85,7 @@ def write_hulls(path: str | Path, hulls: list[Hull], **extra: Any) -> Path:
 def read_hulls(path: str | Path) -> tuple[list[Hull], dict[str, Any]]:
     """Read hulls.json; returns (hulls, the document without the "hulls" list)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DataError(f"{path}: not a readable JSON file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise DataError(f"{path}: expected schema {SCHEMA!r}, got {got!r}")
+    doc = read_json_document(path, SCHEMA)
     if doc.get("units", "m") != "m" or not isinstance(doc.get("hulls"), list):
         raise DataError(f"{path}: expected units 'm' and a 'hulls' list")
     hulls = [hull_from_dict(h, where=str(path)) for h in doc["hulls"]]

@@ -12,7 +12,6 @@ Meshes are exact, closed, outward-oriented, in the world frame.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import DataError
-from .atomic import write_json_atomic
+from .atomic import read_json_document, write_json_atomic
 
 SCHEMA = "kinect2hull.scene/1"
 
@@ -76,14 +75,7 @@ def write_scene(path: str | Path, scene: Any, camera2world: np.ndarray) -> Path:
 def read_scene(path: str | Path) -> tuple[list[GroundTruthObject], dict[str, Any]]:
     """Read scene.json: (objects, the rest of the document without the objects)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DataError(f"{path}: not a readable JSON file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        raise DataError(f"{path}: expected schema {SCHEMA!r}")
+    doc = read_json_document(path, SCHEMA)
     objs = []
     for i, o in enumerate(doc.get("objects", [])):
         try:
