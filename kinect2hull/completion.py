@@ -171,16 +171,24 @@ def complete_points(
         out = _hull_vertices(shadow)
         info["completion_thickness_m"] = float(s.max())
         info.pop("completion_flat_top", None)
-    if g > 0:
-        # Minkowski sum with segments: +-g across the view, +g up (the far/top edge)
-        out = np.vstack([out + g * across, out - g * across])  # (out is between)
-        out = np.vstack([out, out + g * up])
     base = (
         float(h.min())
         if base_height_m is None and support_plane is not None
         else base_height_m
     )
-    if support_plane is not None and base <= p.ground_contact_m:
+    drop = support_plane is not None and base <= p.ground_contact_m
+    if g > 0:
+        # Minkowski sum with segments: +-g across the view, +g up (the far/top edge)
+        out = np.vstack([out + g * across, out - g * across])  # (out is between)
+        if drop:
+            # x lies on the segment from x + g up down to its drop point (both kept,
+            # below) unless x is already below that point: only those x are needed
+            # (the same hull from half the points)
+            hb = out @ n + support_plane[3]
+            out = np.vstack([out + g * up, out[hb + p.ground_below_m < 0]])
+        else:
+            out = np.vstack([out, out + g * up])
+    if drop:
         hb = out @ n + support_plane[3]
         # down to just below the fitted plane: the fit is good to about a millimetre
         low = out - (hb + p.ground_below_m)[:, None] * n
