@@ -106,3 +106,14 @@ def test_matches_scipy_on_random_cases():
             assert np.allclose(r.u, s.x, atol=1e-5)
             checked += 1
     assert checked > 60
+
+
+def test_only_zero_rows():
+    # zero rows that hold constrain nothing (was an argmin over an empty set)
+    ud = np.array([0.3, -0.1])
+    r = project_polyhedron(ud, np.zeros((2, 2)), np.array([0.0, -1.0]))
+    assert r.feasible and np.array_equal(r.u, ud) and r.active.size == 0
+    # mixed with real rows: indices still refer to the caller's rows
+    n = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+    r = project_polyhedron(ud, n, np.array([0.0, 0.5, -0.2]))
+    assert r.feasible and r.active.tolist() == [1] and np.allclose(r.u, [0.5, -0.1])

@@ -185,7 +185,9 @@ class _ModelTables:
             for j in range(n)
             for side in ("lower", "upper")
         )
-        self.joint_sign = np.tile([1.0, -1.0], n)  # rows ±e_j, lower then upper
+        # d = sign * q_j + offset for (lower_j, upper_j) interleaved: q - lo, hi - q
+        self.joint_sign = np.tile([1.0, -1.0], n)  # also the rows ±e_j
+        self.joint_offset = np.stack((-model.lower_rad, model.upper_rad), axis=1).ravel()
         self._excluded: dict[tuple[int, ...], np.ndarray] = {}
 
     def excluded_ends(self, exclude_links: tuple[int, ...]) -> np.ndarray:
@@ -317,7 +319,7 @@ def gather(
     if with_limits:
         thresh = cfg.joint_margin_rad + cfg.joint_gather_rad
         # (lower_j, upper_j) interleaved; infinite limits never pass the test
-        d_lim = np.stack((q - model.lower_rad, model.upper_rad - q), axis=1).ravel()
+        d_lim = tb.joint_sign * q.repeat(2) + tb.joint_offset
         idx = np.flatnonzero(d_lim < thresh)
         if idx.size:
             labels += [tb.joint_labels[i] for i in idx.tolist()]

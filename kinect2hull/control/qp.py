@@ -19,6 +19,7 @@ method's "no step possible" case.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,11 +82,22 @@ def project_polyhedron(
     # unit rows: tolerances then mean the same for every constraint
     scale = np.sqrt((nrm * nrm).sum(axis=1))
     zero = scale < 1e-300
-    if np.any(zero & (b > FEAS_TOL)):
-        return QPResult(u_d.copy(), empty, np.zeros(0), STATUS_INFEASIBLE, 0)
-    keep = np.flatnonzero(~zero)
-    nn = nrm[keep] / scale[keep, None]
-    bb = b[keep] / scale[keep]
+    if zero.any():
+        if np.any(zero & (b > FEAS_TOL)):
+            return QPResult(u_d.copy(), empty, np.zeros(0), STATUS_INFEASIBLE, 0)
+        keep = np.flatnonzero(~zero)
+        if keep.size == 0:  # only zero rows, all satisfied: nothing constrains u
+            return QPResult(u_d.copy(), empty, np.zeros(0), STATUS_OPTIMAL, 0)
+        nn = nrm[keep] / scale[keep, None]
+        bb = b[keep] / scale[keep]
+    else:
+        keep = None
+        nn = nrm / scale[:, None]
+        bb = b / scale
+
+    def _result(u: np.ndarray, act: list[int], lam: np.ndarray, status: str, it: int):
+        idx = np.array(act, dtype=np.int64)
+        return QPResult(u, idx if keep is None else keep[idx], lam.copy(), status, it)
 
     u = u_d.copy()
     act: list[int] = []  # rows of nn
@@ -95,48 +107,48 @@ def project_polyhedron(
         slack = nn @ u - bb
         if act:
             slack[act] = np.inf  # active ones hold with equality
-        p = int(np.argmin(slack))
+        p = int(slack.argmin())
         if slack[p] >= -FEAS_TOL:
-            out = QPResult(u, keep[np.array(act, dtype=np.int64)], lam.copy(),
-                           STATUS_OPTIMAL, it)  # fmt: skip
-            return out
+            return _result(u, act, lam, STATUS_OPTIMAL, it)
         n_p = nn[p]
         lam_p = 0.0  # multiplier of the constraint being added
         while True:  # step 2 of Goldfarb-Idnani until p is added
             it += 1
             if it > max_iterations:
-                return QPResult(u, keep[np.array(act, dtype=np.int64)], lam.copy(),
-                                STATUS_MAX_ITER, it)  # fmt: skip
+                return _result(u, act, lam, STATUS_MAX_ITER, it)
+            viol = bb[p] - float(n_p @ u)  # > 0 while p is violated
             if act:
                 na = nn[act]  # (a, k)
                 # r = N_A⁺ n_p (dual direction), z = n_p - N_Aᵀ r (primal direction)
                 r = np.linalg.solve(na @ na.T, na @ n_p)
                 z = n_p - na.T @ r
-            else:
-                r = np.zeros(0)
+                zz = float(z @ z)
+                t2 = viol / zz if zz > DEP_TOL**2 else np.inf
+                pos = r > 1e-14
+                if pos.any():
+                    ratios = np.where(pos, lam / np.where(pos, r, 1.0), np.inf)
+                    j = int(ratios.argmin())
+                    t1 = float(ratios[j])
+                else:
+                    j, t1 = -1, np.inf
+            else:  # nothing active: the step is along n_p alone, no dual direction
+                r = None
                 z = n_p
-            zz = float(z @ z)
-            viol = bb[p] - float(n_p @ u)  # > 0 while p is violated
-            t2 = viol / zz if zz > DEP_TOL**2 else np.inf
-            pos = r > 1e-14
-            if np.any(pos):
-                ratios = np.where(pos, lam / np.where(pos, r, 1.0), np.inf)
-                j = int(np.argmin(ratios))
-                t1 = float(ratios[j])
-            else:
+                zz = float(z @ z)
+                t2 = viol / zz if zz > DEP_TOL**2 else np.inf
                 j, t1 = -1, np.inf
             t = min(t1, t2)
-            if not np.isfinite(t):
-                return QPResult(u, keep[np.array(act, dtype=np.int64)], lam.copy(),
-                                STATUS_INFEASIBLE, it)  # fmt: skip
-            if np.isfinite(t2):
+            if not math.isfinite(t):
+                return _result(u, act, lam, STATUS_INFEASIBLE, it)
+            if math.isfinite(t2):
                 u = u + t * z
-            lam = lam - t * r
+            if r is not None:
+                lam = lam - t * r
             lam_p += t
             if t2 <= t1:  # full step: p becomes active
                 act.append(p)
-                lam = np.append(lam, lam_p)
+                lam = np.concatenate((lam, (lam_p,)))
                 break
             # partial step: drop the blocking constraint j and retry p
             del act[j]
-            lam = np.delete(lam, j)
+            lam = np.concatenate((lam[:j], lam[j + 1 :]))

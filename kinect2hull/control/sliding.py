@@ -126,8 +126,11 @@ def step(
     v_d = np.asarray(inputs.twist_cmd, dtype=np.float64).reshape(6)
     kin = kinematics(model, q, lc)
     lim = gather(model, q, inputs.env, lc, kin, backend=cfg.backend)
-    rows = np.vstack((twist_rows(lim, kin, lc.limit_normals), lim.zone_rows))
-    rhs = np.r_[-(lim.dist - lim.dmin) / lc.dt_s, np.zeros(len(lim.zone_rows))]
+    rows = twist_rows(lim, kin, lc.limit_normals)
+    rhs = (lim.dmin - lim.dist) / lc.dt_s  # eq. of step 3: -(d - d_min) / Δt
+    if len(lim.zone_rows):
+        rows = np.concatenate((rows, lim.zone_rows))
+        rhs = np.concatenate((rhs, np.zeros(len(lim.zone_rows))))
     v_star, active, status = solve_twist(v_d, rows, rhs, kin.scale, cfg.on_infeasible)
     qdot = kin.pinv @ v_star
     s = velocity_scale(qdot, model.velocity_limit_rad_s)

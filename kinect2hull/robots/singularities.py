@@ -129,17 +129,17 @@ def _point(fl, link: int, p: tuple[float, float, float]):
     )
 
 
-def _wrist(model: RobotModel, fl, joints: tuple[int, ...], want_grad: bool):
+def _wrist(model: RobotModel, fl, joints: tuple[int, ...], top: float):
     a, b, c = (j - 1 for j in joints)
     za, zb, zc = _axis(fl, a), _axis(fl, b), _axis(fl, c)
     measure = _dot(_cross(za, zc), zb)
-    if not want_grad:
+    if not abs(measure) < top:
         return measure, None, b
     # only joint b changes the angle between axes a and c: dz_c/dθ_b = z_b × z_c
     return measure, {b: _dot(_cross(za, _cross(zb, zc)), zb) * model.sign[b]}, b
 
 
-def _elbow(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad: bool):
+def _elbow(model: RobotModel, fl, joints: tuple[int, ...], points, top: float):
     j = joints[0] - 1
     axis = _axis(fl, j)
     s, e, w = (_point(fl, link, p) for link, p in points)
@@ -152,13 +152,13 @@ def _elbow(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad: bo
     if nu == 0 or nv == 0:
         raise ValueError(f"{model.name} elbow measure: a projected arm segment is zero")
     sin_phi = _dot(_cross(u, v), axis) / (nu * nv)
-    if not want_grad:
+    if not abs(sin_phi) < top:
         return sin_phi, None, j
     cos_phi = _dot(u, v) / (nu * nv)
     return sin_phi, {j: cos_phi * model.sign[j]}, j  # joint j turns v by dθ_j
 
 
-def _shoulder(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad: bool):
+def _shoulder(model: RobotModel, fl, joints: tuple[int, ...], points, top: float):
     j1, j2 = (j - 1 for j in joints)
     n = _cross(_axis(fl, j1), _axis(fl, j2))
     norm = math.sqrt(_dot(n, n))
@@ -168,7 +168,7 @@ def _shoulder(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad:
     link, p = points[0]
     w = _point(fl, link, p)
     measure = _dot(n, _sub(w, _origin(fl, j1)))
-    if not want_grad:
+    if not abs(measure) < top:
         return measure, None, j2
     # d measure / dq_j = n · J_w[:, j] = sign_j n · (z_j × (w - o_j)) for the joints
     # that move w (j < link); joint 1 turns n and w together: the measure is
@@ -180,13 +180,15 @@ def _shoulder(model: RobotModel, fl, joints: tuple[int, ...], points, want_grad:
     return measure, grad, j2
 
 
-def _evaluate(model: RobotModel, fl, spec: SingularitySpec, want_grad: bool):
+def _evaluate(model: RobotModel, fl, spec: SingularitySpec, top: float = math.inf):
+    """(measure, {joint: d measure / dq} or None, moving joint) of one family; the
+    gradient only when |measure| < top (the measure alone is the cheap part)."""
     if spec.kind == "wrist":
-        return _wrist(model, fl, spec.joints, want_grad)
+        return _wrist(model, fl, spec.joints, top)
     if spec.kind == "elbow":
-        return _elbow(model, fl, spec.joints, spec.points, want_grad)
+        return _elbow(model, fl, spec.joints, spec.points, top)
     if spec.kind == "shoulder":
-        return _shoulder(model, fl, spec.joints, spec.points, want_grad)
+        return _shoulder(model, fl, spec.joints, spec.points, top)
     raise ValueError(f"{model.name}: unknown singularity kind {spec.kind!r}")
 
 
@@ -212,9 +214,8 @@ def singularity_gradients(
         top = ranges.get(spec.name)
         if top is None:
             continue
-        measure, _, _ = _evaluate(model, fl, spec, False)
-        if abs(measure) < top:
-            _, grad, _ = _evaluate(model, fl, spec, True)
+        measure, grad, _ = _evaluate(model, fl, spec, top)
+        if grad is not None:
             out.append((spec.name, measure, _dense(model.n_joints, grad)))
     return tuple(out)
 
@@ -239,7 +240,7 @@ def singularity_states(
     n = model.n_joints
     out = []
     for spec in model.singularities:
-        measure, gdict, joint = _evaluate(model, fl, spec, True)
+        measure, gdict, joint = _evaluate(model, fl, spec)
         grad = _dense(n, gdict)
         gnorm = math.sqrt(sum(g * g for g in gdict.values()))
         if gnorm > 1e-12:
