@@ -21,6 +21,7 @@ for joint limits and singularities is available as `limit_normals="eq3.1"`.
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 from typing import Any
@@ -121,13 +122,14 @@ def kinematics(model: RobotModel, q: np.ndarray, cfg: LimitationConfig) -> Kinem
         lam2 = cfg.lambda_max**2 * (1.0 - (smin / cfg.sigma_damping) ** 2)
     else:
         lam2 = 0.0
-    inv_s = (
-        s / (s * s + lam2)
-        if lam2 > 0
-        else np.where(s > 1e-12, 1.0 / np.maximum(s, 1e-300), 0.0)
-    )
+    if lam2 > 0:
+        inv_s = s / (s * s + lam2)
+    elif len(s) and s[-1] > 1e-12:  # descending: every σ is > 1e-12
+        inv_s = 1.0 / s
+    else:
+        inv_s = np.where(s > 1e-12, 1.0 / np.maximum(s, 1e-300), 0.0)
     pinv = (vt.T * inv_s) @ u.T * scale[None, :]
-    return Kinematics(frames, jac, pinv, s, float(np.sqrt(lam2)), scale, axes)
+    return Kinematics(frames, jac, pinv, s, math.sqrt(lam2), scale, axes)
 
 
 @dataclass(frozen=True)
@@ -261,10 +263,11 @@ def gather(
         res = query(env.hullset, caps, radii, cpts, crad, gm, backend=backend)
         dist = res.distance
         if dist.size:
-            flat = int(np.argmin(dist))
-            if np.isfinite(dist.flat[flat]):
-                min_d = float(dist.flat[flat])
-                near_n = np.array(res.normal.reshape(-1, 3)[flat])
+            flat = int(dist.argmin())
+            d0 = float(dist.flat[flat])
+            if math.isfinite(d0):
+                min_d = d0
+                near_n = res.normal.reshape(-1, 3)[flat].copy()
         pi, hi = np.nonzero(dist < gm)
         if pi.size:
             nrm = res.normal[pi, hi]
@@ -303,7 +306,7 @@ def gather(
             dmins.append(np.full(e.size, cfg.clearance_m))
             pts.append(ends[e])
             plinks.append(tb.end_links[e])
-            nrms.append(np.broadcast_to(plane.normal, (e.size, 3)))
+            nrms.append(plane.normal[None].repeat(e.size, axis=0))
 
     if pts:
         normal3 = np.concatenate(nrms) if len(nrms) > 1 else np.array(nrms[0])
