@@ -217,6 +217,7 @@ class _NearestLookup:
             owner < 0, return_distances=False, return_indices=True
         )
         self.table = owner[ind[0], ind[1], ind[2]]
+        self.flat_table = self.table.reshape(-1)
 
     def _ijk(self, x: np.ndarray) -> np.ndarray:
         ijk = np.floor((x - self.lo) / self.vox).astype(np.int64)
@@ -224,7 +225,9 @@ class _NearestLookup:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         ijk = self._ijk(x)
-        return self.table[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+        # one flat gather (row-major strides) instead of a three-array fancy index
+        flat = ijk @ np.array([self.shape[1] * self.shape[2], self.shape[2], 1])
+        return self.flat_table[flat]
 
 
 def free_space_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
@@ -270,15 +273,15 @@ def visibility_matrix(
         ui = np.rint(camera.fx * x[:, 0] / zs + camera.cx).astype(np.int64)
         vi = np.rint(camera.fy * x[:, 1] / zs + camera.cy).astype(np.int64)
         ok = (z > 1e-6) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
-        dm = np.zeros(len(x), dtype=np.float64)
-        dm[ok] = free_depth[vi[ok], ui[ok]]
+        # gather at clipped pixels (one flat take), then keep the in-image ones
+        flat = np.clip(vi, 0, h - 1) * w + np.clip(ui, 0, w - 1)
+        dm = free_depth.reshape(-1).take(flat).astype(np.float64)
         outside = dm > z + (p.free_space_tol_m + p.free_space_tol_sigma * sig)
         outside &= ok
-    rest = np.flatnonzero(~outside)
-    xr = x[rest]
-    nn = lookup(xr)
-    s = np.einsum("ij,ij->i", xr - surface[nn], surface_normals[nn])
-    outside[rest] = s > p.normal_tol_m + p.normal_tol_sigma * sig[rest]
+    # the normal test on every segment point (cheaper than compacting the rest first)
+    nn = lookup(x)
+    s = np.einsum("ij,ij->i", x - surface[nn], surface_normals[nn])
+    outside |= s > p.normal_tol_m + p.normal_tol_sigma * sig
     vis_pair = ~outside.reshape(len(iu), -1).any(axis=1)
     vis = np.eye(m, dtype=bool)
     vis[iu, ju] = vis_pair
