@@ -24,7 +24,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .constants import INSIDE_TOL_M, PLANE_DEDUP_DECIMALS
 from .errors import DataError
-from .hulls import Hull, _orient_faces, _volume_and_centroid, dedup_planes
+from .hulls import Hull, dedup_planes
 from .validate import check_points
 
 #: Qhull options for halfspace intersection: "QJ" is not used because joggling moves
@@ -54,6 +54,13 @@ def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.sort(first_of_group), group
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays (np.cross's formula, less overhead)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
 def hull_of_qhull(
     pts: np.ndarray,
     ch: ConvexHull,
@@ -65,19 +72,30 @@ def hull_of_qhull(
     """`Hull` from an already computed `ConvexHull` of (n, 3) `pts`.
 
     The same result as `hulls.hull_from_points(pts[ch.vertices], ...)` (vertices in
-    the order of `ch.vertices`, outward faces, planes deduplicated as
-    `hulls.dedup_planes`) without running Qhull a second time on the vertices.
+    the order of `ch.vertices`, faces oriented outward as `hulls._orient_faces`,
+    volume and centroid as `hulls._volume_and_centroid`, planes deduplicated as
+    `hulls.dedup_planes`) without running Qhull a second time on the vertices, and
+    with the two cross products of those helpers done once.
     """
     vidx = ch.vertices
     remap = -np.ones(len(pts), dtype=np.int64)
     remap[vidx] = np.arange(len(vidx))
     vertices = pts[vidx]
-    faces = _orient_faces(
-        vertices, remap[ch.simplices].astype(np.int64), vertices.mean(axis=0)
-    )
+    faces = remap[ch.simplices].astype(np.int64)
+    origin = vertices.mean(axis=0)
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    flip = np.einsum("ij,ij->i", _cross(b - a, c - a), a - origin) < 0
+    faces[flip] = faces[flip][:, [0, 2, 1]]
+    b, c = np.where(flip[:, None], c, b), np.where(flip[:, None], b, c)
+    ao, bo, co = a - origin, b - origin, c - origin
+    vol6 = np.einsum("ij,ij->i", ao, _cross(bo, co))
+    vol = float(vol6.sum() / 6.0)
+    if vol <= 0:
+        vol, cen = 0.0, origin
+    else:
+        cen = origin + (vol6[:, None] * (ao + bo + co)).sum(axis=0) / (4.0 * vol6.sum())
     eq = ch.equations
     first, _ = _unique_rows(np.round(eq, PLANE_DEDUP_DECIMALS))
-    vol, cen = _volume_and_centroid(vertices, faces)
     return Hull(
         id=hull_id,
         object=int(object_index),
@@ -105,7 +123,7 @@ def _facet_areas(ch: ConvexHull) -> np.ndarray:
     p = ch.points
     s = ch.simplices
     return 0.5 * np.linalg.norm(
-        np.cross(p[s[:, 1]] - p[s[:, 0]], p[s[:, 2]] - p[s[:, 0]]), axis=1
+        _cross(p[s[:, 1]] - p[s[:, 0]], p[s[:, 2]] - p[s[:, 0]]), axis=1
     )
 
 
