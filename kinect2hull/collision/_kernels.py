@@ -278,8 +278,13 @@ def _s3d(W, lam, scr):
 
 
 @njit(cache=True, inline="always")
-def _gjk(A, B, max_iter, W, lam, scr, stop_lb):
+def _gjk(A, B, max_iter, W, lam, scr, stop_lb, d0x=0.0, d0y=0.0, d0z=0.0):
     """GJK on cores A (na, 3), B (nb, 3). Returns (status, n_simplex, iterations).
+
+    (d0x, d0y, d0z): optional warm-start direction from B toward A (e.g. from B's
+    centre to A's point nearest it); the first simplex point is then the Minkowski
+    support point in -d0 instead of A[0] - B[0], which saves iterations (all-pairs
+    bench: ~25 % less time). Zero: the cold start.
 
     Workspace W (4, 12): per simplex point, columns 0-2 the Minkowski point w = a - b,
     3-5 a, 6-8 b, 10-11 the vertex indices of a and b (as floats, exact).
@@ -290,12 +295,17 @@ def _gjk(A, B, max_iter, W, lam, scr, stop_lb):
     """
     for s in range(4):
         lam[s] = 0.0
-    _cpo(W, 0, 3, A, 0)
-    _cpo(W, 0, 6, B, 0)
+    ia0 = 0
+    ib0 = 0
+    if d0x != 0.0 or d0y != 0.0 or d0z != 0.0:
+        ia0 = _support(A, -d0x, -d0y, -d0z)
+        ib0 = _support(B, d0x, d0y, d0z)
+    _cpo(W, 0, 3, A, ia0)
+    _cpo(W, 0, 6, B, ib0)
     for c in range(3):
         W[0, c] = W[0, 3 + c] - W[0, 6 + c]
-    W[0, 10] = 0.0
-    W[0, 11] = 0.0
+    W[0, 10] = ia0
+    W[0, 11] = ib0
     lam[0] = 1.0
     n = 1
     vx, vy, vz = W[0, 0], W[0, 1], W[0, 2]
@@ -708,13 +718,17 @@ def _barycentric(V, a, b, c, px, py, pz, scr):
 
 
 @njit(cache=True)
-def core_distance(A, B, max_iter, ws, ws_lam, scr, out, stop_lb):
+def core_distance(
+    A, B, max_iter, ws, ws_lam, scr, out, stop_lb, d0x=0.0, d0y=0.0, d0z=0.0
+):
     """Signed distance between cores A (na, 3) and B (nb, 3); fills out (10,).
+
+    d0x, d0y, d0z : optional GJK warm-start direction (see `_gjk`).
 
     Returns (status, gjk_iterations). With status SKIPPED (distance proved > stop_lb)
     `out` is not filled.
     """
-    status, n, it = _gjk(A, B, max_iter, ws, ws_lam, scr, stop_lb)
+    status, n, it = _gjk(A, B, max_iter, ws, ws_lam, scr, stop_lb, d0x, d0y, d0z)
     if status == STATUS_SKIPPED:
         return status, it
     pax = 0.0
@@ -785,18 +799,16 @@ def _add_radii(out, ra, rb):
         out[4 + k] += rb * out[7 + k]
 
 
-@njit(cache=True)
-def _seg_point_dist(p0, p1, cx, cy, cz):
+@njit(cache=True, inline="always")
+def _seg_point_vec(p0, p1, cx, cy, cz):
+    """Vector from point c to the nearest point of segment p0p1."""
     tx, ty, tz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
     tt = tx * tx + ty * ty + tz * tz
     u = 0.0
     if tt > 0.0:
         u = ((cx - p0[0]) * tx + (cy - p0[1]) * ty + (cz - p0[2]) * tz) / tt
         u = min(max(u, 0.0), 1.0)
-    qx = p0[0] + u * tx - cx
-    qy = p0[1] + u * ty - cy
-    qz = p0[2] + u * tz - cz
-    return np.sqrt(qx * qx + qy * qy + qz * qz)
+    return p0[0] + u * tx - cx, p0[1] + u * ty - cy, p0[2] + u * tz - cz
 
 
 @njit(cache=True)
@@ -866,13 +878,11 @@ def batch_query(
         hi1 = max(seg[0, 1], seg[1, 1]) + r
         hi2 = max(seg[0, 2], seg[1, 2]) + r
         for h in range(H):
-            lb = (
-                _seg_point_dist(
-                    seg[0], seg[1], hcenter[h, 0], hcenter[h, 1], hcenter[h, 2]
-                )
-                - hradius[h]
-                - r
+            # centre -> nearest segment point: the sphere bound and GJK's warm start
+            qx, qy, qz = _seg_point_vec(
+                seg[0], seg[1], hcenter[h, 0], hcenter[h, 1], hcenter[h, 2]
             )
+            lb = np.sqrt(qx * qx + qy * qy + qz * qz) - hradius[h] - r
             g0 = max(hlo[h, 0] - hi0, lo0 - hhi[h, 0], 0.0)
             g1 = max(hlo[h, 1] - hi1, lo1 - hhi[h, 1], 0.0)
             g2 = max(hlo[h, 2] - hi2, lo2 - hhi[h, 2], 0.0)
@@ -892,7 +902,7 @@ def batch_query(
             else:
                 st, _ = core_distance(
                     core, B, max_iter, ws, ws_lam, scr, out,
-                    activation_m + r + SKIP_SLACK_M,
+                    activation_m + r + SKIP_SLACK_M, qx, qy, qz,
                 )  # fmt: skip
             if st == STATUS_SKIPPED:
                 out_d[p, h] = np.inf
