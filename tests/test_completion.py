@@ -107,3 +107,36 @@ def test_margin_inflates_and_keeps_cap(frames):
 def test_bad_completion_method():
     with pytest.raises(ConfigError, match="completion method"):
         SegmentConfig(completion="mirror")
+
+
+def test_dropped_completion_equals_the_full_sweep():
+    # the completion keeps only the raised copies (plus any below the drop level) of a
+    # dropped part; its hull must equal the hull of every copy: V, V + t m, +-g across,
+    # +g up, each dropped to the plane
+    from scipy.spatial import ConvexHull
+
+    from kinect2hull.completion import CompletionParams, complete_points
+
+    rng = np.random.default_rng(4)
+    pts = rng.normal(size=(300, 3)) * [0.03, 0.02, 0.04] + [0.6, 0.05, 0.06]
+    pts[:5, 2] = -0.004  # a few points below the drop level (noise under the table)
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    eye = np.array([0.0, 0.0, 0.5])
+    p = CompletionParams("extrude", 1.05, 0.01, 0.3, 0.02, 0.002, 1.25)
+    out, info = complete_points(pts, eye, plane, p, pixel_m=0.002, base_height_m=0.0)
+    assert info["completion_dropped_to_plane"]
+    t, g = info["completion_thickness_m"], info["silhouette_growth_m"]
+    ray = pts - eye
+    m = (ray / np.linalg.norm(ray, axis=1, keepdims=True)).mean(axis=0)
+    m[2] = 0.0
+    m /= np.linalg.norm(m)
+    a = np.cross([0.0, 0.0, 1.0], m)
+    a /= np.linalg.norm(a)
+    full = np.vstack([pts, pts + t * m])
+    full = np.vstack([full + g * a, full - g * a])
+    full = np.vstack([full, full + [0.0, 0.0, g]])
+    full = np.vstack([full, full * [1, 1, 0] - [0.0, 0.0, 0.002]])
+    assert len(out) < len(full) / 2
+    ref, got = ConvexHull(full), ConvexHull(out)
+    assert got.volume == pytest.approx(ref.volume, rel=1e-9)
+    assert np.all(full @ got.equations[:, :3].T + got.equations[:, 3] <= 1e-9)

@@ -78,3 +78,38 @@ def test_union_volume_of_overlapping_cubes():
         True,
         False,
     ]
+
+
+def test_unique_rows_matches_numpy_unique():
+    from kinect2hull.hullops import _unique_rows
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        key = rng.integers(0, 3, size=(int(rng.integers(1, 40)), 4)).astype(float)
+        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        order = np.argsort(first)
+        f2, g2 = _unique_rows(key)
+        assert np.array_equal(first[order], f2)
+        assert np.array_equal(np.argsort(order)[inv.reshape(-1)], g2)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_hull_of_qhull_matches_hull_from_points(seed):
+    from scipy.spatial import ConvexHull
+
+    from kinect2hull.hullops import hull_of_qhull
+    from kinect2hull.hulls import hull_from_points
+
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([rng.normal(size=(80, 3)) * [0.05, 0.02, 0.1], _cube(0.2) - 0.1])
+    ch = ConvexHull(pts)
+    a = hull_of_qhull(pts, ch, "h", 0, len(pts), {"k": 1})
+    b = hull_from_points(pts[ch.vertices], "h", 0, n_points=len(pts))
+    assert np.array_equal(a.vertices, b.vertices)
+    assert a.volume_m3 == pytest.approx(b.volume_m3, rel=1e-12)
+    assert np.allclose(a.centroid, b.centroid, atol=1e-12)
+    assert len(a.planes) == len(b.planes) and a.meta == {"k": 1}
+    v = a.vertices
+    n = np.cross(v[a.faces[:, 1]] - v[a.faces[:, 0]], v[a.faces[:, 2]] - v[a.faces[:, 0]])
+    assert np.all(np.einsum("ij,ij->i", n, v[a.faces[:, 0]] - a.centroid) > 0)
+    assert a.contains(pts, tol_m=1e-9).all()

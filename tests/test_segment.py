@@ -196,3 +196,36 @@ def test_max_parts_caps_the_count(scene):
         np.random.default_rng(0),
     )
     assert len(dec.hulls) == 1 and (dec.labels[2] == 0).all()
+
+
+def test_closed_form_normals_match_eigh():
+    from kinect2hull.wcseg import smallest_eigenvectors
+
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(2000, 12, 3)) * [0.01, 0.006, 0.0005]
+    q = q @ np.linalg.qr(rng.normal(size=(2000, 3, 3)))[0]
+    d = q - q.mean(axis=1, keepdims=True)
+    cov = np.matmul(d.transpose(0, 2, 1), d)
+    # degenerate ones go to eigh: isotropic, repeated smallest eigenvalue, zero
+    cov = np.concatenate([cov, [np.eye(3), np.diag([1.0, 1.0, 2.0]), np.zeros((3, 3))]])
+    got = smallest_eigenvectors(cov)
+    ref = np.linalg.eigh(cov)[1][:, :, 0]
+    assert np.allclose(np.linalg.norm(got, axis=1), 1.0)
+    assert np.all(np.abs(np.einsum("ij,ij->i", got[:-3], ref[:-3])) > 1 - 1e-12)
+    lam = np.linalg.eigh(cov)[0][:, 0]
+    res = np.einsum("nij,nj->ni", cov, got) - lam[:, None] * got
+    assert np.abs(res).max() < 1e-12
+
+
+def test_farthest_point_table_matches_row_wise():
+    from kinect2hull.wcseg import farthest_point_sample
+
+    pts = np.random.default_rng(2).random((3000, 3))
+    for sub in (pts[:400], pts):  # table (<= 2048 points) and row-wise branches
+        idx = farthest_point_sample(sub, 60, np.random.default_rng(1))
+        ref = [int(idx[0])]
+        d2 = np.sum((sub - sub[ref[0]]) ** 2, axis=1)
+        for _ in range(59):
+            ref.append(int(np.argmax(d2)))
+            d2 = np.minimum(d2, np.sum((sub - sub[ref[-1]]) ** 2, axis=1))
+        assert idx.tolist() == ref
