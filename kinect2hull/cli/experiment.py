@@ -34,7 +34,7 @@ _TASKS = ("ur5",)
 @seed_option
 @click.pass_context
 def experiment_cmd(ctx, task, out_dir, trials, controllers, no_plots):
-    """The seed's ch. 3 comparison with simulated operators on the UR5: sliding
+    """The thesis's chapter-3 comparison with simulated operators on the UR5: sliding
     options vs spring-damper vs servo (completion time, collisions, limit
     violations, stalls, oscillation, path length)."""
     from ..errors import ConfigError
