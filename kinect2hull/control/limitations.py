@@ -191,6 +191,9 @@ class _ModelTables:
         self.joint_sign = np.tile([1.0, -1.0], n)  # also the rows ±e_j
         self.joint_offset = np.stack((-model.lower_rad, model.upper_rad), axis=1).ravel()
         self._excluded: dict[tuple[int, ...], np.ndarray] = {}
+        for a in (self.prim_links, self.prim_radii, self.end_links, self.end_radii,
+                  self.joint_sign, self.joint_offset):  # fmt: skip
+            a.setflags(write=False)  # shared by every cycle
 
     def excluded_ends(self, exclude_links: tuple[int, ...]) -> np.ndarray:
         """(2k,) bool: capsule ends on a link a plane ignores."""
@@ -198,6 +201,7 @@ class _ModelTables:
         out = self._excluded.get(key)
         if out is None:
             out = np.isin(self.end_links, key)
+            out.setflags(write=False)
             self._excluded[key] = out
         return out
 
