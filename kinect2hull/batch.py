@@ -195,12 +195,20 @@ def _run_dask(tasks: list[dict], cfg: BatchConfig, on_result: Callable) -> None:
                     f"cannot reach Dask scheduler {cfg.scheduler}: {exc}"
                 ) from None
         else:
-            cluster = LocalCluster(
-                n_workers=max(cfg.workers, 1),
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-            )
+            import dask
+
+            # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers: glibc then
+            # hands freed memory back to the OS at once, so every frame's large arrays
+            # are page-faulted in again. Measured: the filter stage 2x slower (57 vs 27
+            # ms). Leave malloc at its default; threads stay at 1 (OMP/MKL/OpenBLAS).
+            trim = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+            with dask.config.set({trim: None}):
+                cluster = LocalCluster(
+                    n_workers=max(cfg.workers, 1),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
             client = Client(cluster)
         try:
             futs = client.map(process_frame, tasks, pure=False)
