@@ -75,7 +75,7 @@ def flying_pixel_mask(
     flagged = np.zeros(h * w, dtype=bool)
     if len(cand) == 0:
         return flagged.reshape(h, w)
-    zp = np.zeros((h + 2 * R, w + 2 * R), dtype=np.float64)
+    zp = np.zeros((h + 2 * R, w + 2 * R), dtype=np.float32)
     zp[R : R + h, R : R + w] = z
     zpf = zp.reshape(-1)
     v, u = np.divmod(cand, w)
@@ -574,10 +574,9 @@ def _filter_organised(
     near = cv2.dilate(
         (gl >= 0).astype(np.uint8).reshape(gshape), np.ones((3, 3), np.uint8)
     )
-    fi = np.flatnonzero(good)
+    near_full = np.repeat(np.repeat(near, s, axis=0), s, axis=1)[:h, :w].reshape(-1)
+    fi = np.flatnonzero(good & (near_full > 0))
     fv, fu = np.divmod(fi, w)
-    sel = near.reshape(-1)[(fv // s) * gshape[1] + fu // s] > 0
-    fi, fv, fu = fi[sel], fv[sel], fu[sel]
     fp = pts_of(fi)
     sel = _above_support(fp, plane_eq, cfg)
     fi, fv, fu, fp = fi[sel], fv[sel], fu[sel], fp[sel]
