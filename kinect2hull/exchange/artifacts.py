@@ -34,6 +34,11 @@ def _load_npz(path: str | Path, kind: str) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: file not found")
+    if not zipfile.is_zipfile(path):  # np.load's own message talks about pickles
+        raise DataError(
+            f"{path}: not a .npz artifact (expected the {kind} file a stage "
+            "command writes)"
+        )
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
