@@ -223,7 +223,14 @@ def fit_plane_ransac(
         return None
     nrm, a = nrm[good], a[good]
     d = -np.einsum("ij,ij->i", nrm, a)
-    scores = (np.abs(sub @ nrm.T + d) <= threshold_m).sum(axis=0)
+    # score in float32 relative to the first sample point: half the memory traffic of
+    # float64, and centring keeps the 1e-7 relative rounding far below the threshold
+    o = sub[0]
+    sub32 = (sub - o).astype(np.float32)
+    d32 = (d + nrm @ o).astype(np.float32)
+    res = sub32 @ nrm.T.astype(np.float32)
+    res += d32
+    scores = np.count_nonzero(np.abs(res) <= np.float32(threshold_m), axis=0)
     best = int(np.argmax(scores))
     normal, off = nrm[best], d[best]
     # refine: least squares on the inliers of a fixed subsample (5000 points pin a

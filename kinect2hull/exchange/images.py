@@ -31,6 +31,9 @@ def _quiet_native_stderr():
         os.close(saved)
 
 
+# OpenCV >= 4.10 decodes straight to RGB (no BGR->RGB pass afterwards)
+_IMREAD_RGB = getattr(cv2, "IMREAD_COLOR_RGB", 0)
+
 DEPTH_NAMES = ("depth.png", "depth.tif", "depth.tiff", "depth.pgm")
 COLOR_NAMES = ("color.png", "color.jpg", "color.jpeg", "color.ppm")
 
@@ -67,10 +70,10 @@ def read_color(path: str | Path) -> np.ndarray:
         raise DataError(f"{path}: colour image not found")
     data = np.fromfile(path, dtype=np.uint8)
     with _quiet_native_stderr():
-        img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+        img = cv2.imdecode(data, _IMREAD_RGB or cv2.IMREAD_COLOR) if data.size else None
     if img is None:
         raise DataError(f"{path}: cannot decode colour image (truncated or not an image)")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    return img if _IMREAD_RGB else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def write_depth_png(path: str | Path, depth_raw: np.ndarray) -> Path:
