@@ -304,13 +304,13 @@ def organised_neighbor_distances(
     v, u = np.divmod(idx, w)
     offs = _window_offsets(radius_px)
     out = np.full((len(idx), len(offs)), np.inf)
-    p0 = points[idx]
+    p0 = np.take(points, idx, axis=0)
     for j, (dv, du) in enumerate(offs):
         vv, uu = v + dv, u + du
         inb = (vv >= 0) & (vv < h) & (uu >= 0) & (uu < w)
         nb = np.where(inb, vv * w + uu, 0)
         ok = inb & member[nb]
-        diff = points[nb] - p0
+        diff = np.take(points, nb, axis=0) - p0
         d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
         out[:, j] = np.where(ok, d, np.inf)
     return out
@@ -506,7 +506,7 @@ def _filter_organised(
     pw = cloud.points_world
 
     def pts_of(pixels: np.ndarray) -> np.ndarray:  # world points of good pixels
-        return pw[cloud_of_pixel[pixels]]
+        return np.take(pw, np.take(cloud_of_pixel, pixels), axis=0)
 
     if cfg.workspace_min_m is not None and cfg.workspace_max_m is not None:
         gi = np.flatnonzero(good)
@@ -531,14 +531,13 @@ def _filter_organised(
     cand = np.flatnonzero(good[gpix])
     gpts = np.zeros((len(gpix), 3))
     gpts[cand] = pts_of(gpix[cand])
+    gc = np.take(gpts, cand, axis=0)
     if len(cand) == 0:
         raise DataError("no valid depth left after range clip and flying-pixel removal")
     plane_eq = (
-        _find_support(gpts[cand], cfg, rng, cam.center_world)
-        if cfg.support_plane
-        else None
+        _find_support(gc, cfg, rng, cam.center_world) if cfg.support_plane else None
     )
-    above = _above_support(gpts[cand], plane_eq, cfg)
+    above = _above_support(gc, plane_eq, cfg)
     removed["support_plane_grid"] = int(np.count_nonzero(~above))
     cand = cand[above]
     if len(cand) == 0:
@@ -607,7 +606,7 @@ def _filter_organised(
         inb = (gv >= 0) & (gv < gshape[0]) & (gu >= 0) & (gu < gshape[1])
         gnode = np.where(inb, gv * gshape[1] + gu, 0)
         lab = np.where(inb, gl[gnode], -1)
-        diff = gpts[gnode] - fp[todo]
+        diff = np.take(gpts, gnode, axis=0) - np.take(fp, todo, axis=0)
         ok = (lab >= 0) & (np.einsum("ij,ij->i", diff, diff) <= tol2)
         best_l[todo[ok]] = lab[ok]
         todo = todo[~ok]

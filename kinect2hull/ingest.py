@@ -122,10 +122,12 @@ def cloud_from_depth(
         )
     flat = depth_m.reshape(-1)
     pix = np.flatnonzero(flat > 0).astype(np.int64)
-    pts = world_rays(camera)[pix]  # a gathered copy, scaled in place
+    # np.take gathers rows ~3x faster than fancy indexing (measured); a copy, scaled
+    # in place
+    pts = np.take(world_rays(camera), pix, axis=0)
     pts *= flat[pix, None]
     pts += camera.camera2world[:3, 3]
-    colors = None if color is None else color.reshape(-1, 3)[pix]
+    colors = None if color is None else np.take(color.reshape(-1, 3), pix, axis=0)
     return Cloud(pts, pix, colors, depth_m, camera)
 
 
