@@ -529,8 +529,9 @@ def _filter_organised(
         np.arange(gshape[0])[:, None] * s * w + np.arange(gshape[1])[None, :] * s
     ).ravel()
     cand = np.flatnonzero(good[gpix])
-    gpts = np.zeros((len(gpix), 3))
-    gpts[cand] = pts_of(gpix[cand])
+    # world points of every grid node; nodes without a point get an arbitrary row,
+    # which nothing reads: every use below is masked by candidate membership
+    gpts = np.take(pw, np.maximum(np.take(cloud_of_pixel, gpix), 0), axis=0)
     gc = np.take(gpts, cand, axis=0)
     if len(cand) == 0:
         raise DataError("no valid depth left after range clip and flying-pixel removal")
