@@ -133,14 +133,6 @@ def process_frame(task: dict) -> dict:
     }
 
 
-def _warm(_: int = 0) -> int:
-    """No-op task that imports the heavy modules in a worker."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from . import pipeline, segment  # noqa: F401
-
-    return os.getpid()
-
-
 def _run_local(
     tasks: list[dict], workers: int, fail_fast: bool, on_result: Callable
 ) -> None:

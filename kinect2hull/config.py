@@ -8,6 +8,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from .constants import KINECT_V1_MIN_DEPTH_M
 from .errors import ConfigError
 
 
@@ -25,7 +26,7 @@ class IngestConfig:
 class FilterConfig:
     """Spurious-point filtering and object extraction. Lengths in metres."""
 
-    min_depth_m: float = 0.4
+    min_depth_m: float = KINECT_V1_MIN_DEPTH_M
     """Nearest valid depth; the Kinect v1 measures nothing closer (Nguyen 2012)."""
     max_depth_m: float = 3.5
     """Farthest depth kept; noise grows as z^2 (sigma ~2.6 cm at 3.5 m)."""
@@ -86,11 +87,9 @@ class FilterConfig:
     """Keep at most this many objects, largest first (0: all)."""
 
 
-def _coerce(field: dataclasses.Field, value: Any, where: str) -> Any:
-    """Coerce a TOML value onto a dataclass field (lists become tuples)."""
-    if isinstance(value, list):
-        return tuple(value)
-    return value
+def _coerce(value: Any) -> Any:
+    """TOML arrays become tuples (the frozen configs hold tuples)."""
+    return tuple(value) if isinstance(value, list) else value
 
 
 def config_from_mapping(cls: type, mapping: dict[str, Any], where: str) -> Any:
@@ -104,7 +103,7 @@ def config_from_mapping(cls: type, mapping: dict[str, Any], where: str) -> Any:
             f"{where}: unknown key(s) {', '.join(unknown)}; "
             f"valid keys: {', '.join(fields)}"
         )
-    kwargs = {k: _coerce(fields[k], v, where) for k, v in mapping.items()}
+    kwargs = {k: _coerce(v) for k, v in mapping.items()}
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:

@@ -5,10 +5,6 @@ All lengths are metres, all times seconds.
 
 from __future__ import annotations
 
-#: Two points closer than this are the same point for hull construction. Well below
-#: the Kinect's best axial resolution (~1 mm at 0.5 m) so no real detail is merged.
-POINT_MERGE_TOL_M = 1e-9
-
 #: A point is "inside" a hull when its signed plane distance is at most this. Chosen
 #: as a few float64 ulps at 10 m, so exact-arithmetic ties do not flip containment.
 INSIDE_TOL_M = 1e-9

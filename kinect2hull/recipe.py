@@ -71,6 +71,14 @@ def load_recipe(path: str | Path) -> Recipe:
     formats = out.get("formats", [])
     if not isinstance(formats, list) or not all(isinstance(f, str) for f in formats):
         raise ConfigError(f"{path} [output]: formats must be a list of strings")
+    from .exchange.mesh_formats import FORMATS
+
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:  # before any work is done, not after the hulls are written
+        raise ConfigError(
+            f"{path} [output]: unknown format(s) {', '.join(bad)}; "
+            f"valid: {', '.join(FORMATS)}"
+        )
     return Recipe(
         name=path.stem,
         input={k: str(v) for k, v in inp.items()},

@@ -232,6 +232,10 @@ def test_bad_recipe(tmp_path):
     assert_one_line_error(res, 2, "unknown key(s) voxel_size")
     r.write_text("[input\n")
     assert_one_line_error(run("run", r), 2, "not valid TOML")
+    # a bad export format is caught before anything is computed or written
+    r.write_text(f'[input]\nframe = "{SAMPLES / "box_bottle"}"\n'
+                 f'[output]\ndir = "{tmp_path / "o"}"\nformats = ["stl"]\n')
+    assert_one_line_error(run("run", r), 2, "unknown format(s) stl", tmp_path / "o")
 
 
 def test_synth_is_seeded(tmp_path):

@@ -10,6 +10,7 @@ import click
 from .. import pipeline
 from ..config import FilterConfig, IngestConfig
 from ..errors import ConfigError
+from ..exchange.mesh_formats import export_hulls
 from ..segment import SegmentConfig
 from ..synth import SynthConfig
 from . import emit, main, opts_of, seed_option
@@ -207,7 +208,7 @@ def run_cmd(ctx, recipe: Path, out: Path | None):
     )
     s["exports"] = []
     for fmt in r.formats:
-        s["exports"].append(str(_export(out_dir / "hulls.json", fmt, out_dir)))
+        s["exports"].append(str(export_hulls(out_dir / "hulls.json", fmt, out_dir)))
     text = _scan_text(s) + "".join(f"\n  exported {p}" for p in s["exports"])
     if "replay" in r.extra:
         s["replay"] = _replay(r.extra["replay"], out_dir, opts_of(ctx).seed, recipe)
@@ -238,8 +239,10 @@ def _replay_text(rep: dict, where: Path) -> str:
     def num(v, fmt: str, none: str) -> str:
         return none if v is None else format(v, fmt)
 
-    lines = [f"replay of the JACO demo in {where}/ (replay.png, metrics.json, "
-             "<controller>/trajectory.csv):"]
+    lines = [
+        f"replay of the JACO demo in {where}/ (replay.png, metrics.json, "
+        "<controller>/trajectory.csv):"
+    ]
     for name, m in rep.get("controllers", {}).items():
         lines.append(
             f"  {name:>13}: {m.get('penetrations')} penetrations, min clearance "
@@ -250,11 +253,3 @@ def _replay_text(rep: dict, where: Path) -> str:
             f"oscillation {num(m.get('oscillation_per_s'), '.2f', '-')}/s"
         )
     return "\n".join(lines)
-
-
-def _export(hulls_path: Path, fmt: str, out_dir: Path) -> Path:
-    try:
-        from ..exchange.mesh_formats import export_hulls
-    except ImportError as exc:
-        raise ConfigError(f"export format {fmt!r} is not available ({exc})") from None
-    return export_hulls(hulls_path, fmt, out_dir)
