@@ -53,6 +53,79 @@ class Hull:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return np.max(pts @ self.planes[:, :3].T + self.planes[:, 3], axis=1)
 
+    def transformed(self, a2b: np.ndarray) -> Hull:
+        """This hull moved by the rigid (4, 4) transform `a2b` (its frame a -> frame b).
+
+        Vertices and centroid are mapped, plane normals rotated and offsets shifted
+        (`d' = d - n'.t`); faces keep their orientation since a proper rotation does
+        not mirror. Raises ConfigError when `a2b` is not a proper rigid transform.
+        """
+        from .validate import check_transform
+
+        t = check_transform(a2b, name=f"hull {self.id} transform")
+        rot, trans = t[:3, :3], t[:3, 3]
+        normals = self.planes[:, :3] @ rot.T
+        planes = np.column_stack([normals, self.planes[:, 3] - normals @ trans])
+        return Hull(
+            id=self.id,
+            object=self.object,
+            vertices=self.vertices @ rot.T + trans,
+            faces=self.faces,
+            planes=planes,
+            centroid=rot @ np.asarray(self.centroid, dtype=np.float64) + trans,
+            volume_m3=self.volume_m3,
+            n_points=self.n_points,
+            meta=dict(self.meta),
+        )
+
+
+@dataclass(frozen=True)
+class HullSet:
+    """An ordered, immutable set of hulls in one frame (a sequence of `Hull`).
+
+    hulls : tuple[Hull, ...], the convex pieces.
+    planes : tuple, planar obstacles (each with its own `transformed(a2b)`); empty when
+        the set has none.
+    frame : str, name of the frame the coordinates are in ("world" by default).
+
+    Indexing, iteration and `len` act on `hulls`, so code written for a list of hulls
+    works unchanged.
+    """
+
+    hulls: tuple = ()
+    planes: tuple = ()
+    frame: str = "world"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hulls", tuple(self.hulls))
+        object.__setattr__(self, "planes", tuple(self.planes))
+
+    def __len__(self) -> int:
+        return len(self.hulls)
+
+    def __iter__(self):
+        return iter(self.hulls)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return HullSet(self.hulls[index], self.planes, self.frame)
+        return self.hulls[index]
+
+    def by_id(self, hull_id: str) -> Hull:
+        """The hull whose id is `hull_id`; KeyError naming it when absent."""
+        for h in self.hulls:
+            if h.id == hull_id:
+                return h
+        raise KeyError(f"no hull with id {hull_id!r}")
+
+    def transformed(self, a2b: np.ndarray, frame: str | None = None) -> HullSet:
+        """Every hull and plane moved by the rigid (4, 4) `a2b`; `frame` names frame b."""
+        return HullSet(
+            tuple(h.transformed(a2b) for h in self.hulls),
+            tuple(p.transformed(a2b) for p in self.planes),
+            self.frame if frame is None else frame,
+        )
+
 
 def dedup_planes(
     equations: np.ndarray, decimals: int = PLANE_DEDUP_DECIMALS
