@@ -215,3 +215,86 @@ def hull_from_points(
         n_points=int(len(pts) if n_points is None else n_points),
         meta=dict(meta or {}),
     )
+
+
+#: Kinds of planar obstacle: the support the objects stand on, the floor (when the
+#: support is a table), walls (vertical), table tops (horizontal, not the support) and
+#: any other large planar structure (cabinet fronts, tilted boards).
+PLANE_KINDS = ("support", "floor", "wall", "table", "structure")
+
+
+@dataclass(frozen=True)
+class PlanarObstacle:
+    """A large planar surface of the scene (floor, wall, table top) as a bounded plane.
+
+    id : str, stable identifier ("plane0", ...).
+    normal : (3,) float64 unit normal, pointing toward the side the camera saw.
+    offset : float, metres; the plane is n.x + offset = 0 and, as for hull planes,
+        n.x + offset <= 0 is inside (behind the surface, the solid side).
+    polygon : (k, 3) float64, convex boundary of the measured surface on the plane,
+        counter-clockwise seen from the normal side, world frame, metres.
+    n_points : int, how many points the plane was fitted to.
+    kind : one of PLANE_KINDS.
+    meta : dict, free-form provenance (tilt, area, how it was chosen).
+    """
+
+    id: str
+    normal: np.ndarray
+    offset: float
+    polygon: np.ndarray
+    n_points: int
+    kind: str
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def equation(self) -> np.ndarray:
+        """(4,) [a, b, c, d], inside `<= 0`."""
+        return np.append(np.asarray(self.normal, dtype=np.float64), float(self.offset))
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """(n,) signed distance of (n, 3) points to the infinite plane (> 0 in front)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return pts @ np.asarray(self.normal, dtype=np.float64) + float(self.offset)
+
+    def within_bounds(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """(n,) bool: the projection of each point onto the plane lies inside the
+        polygon grown by `margin_m` (e.g. a controller's activation distance)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return polygon_edge_distance(self.polygon, self.normal, pts) <= margin_m
+
+
+def polygon_edge_distance(
+    polygon: np.ndarray, normal: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """(n,) max over the edges of a convex planar polygon of the in-plane distance of
+    each point's projection beyond the edge (<= 0 inside; > 0 outside, a lower bound of
+    the distance to the polygon that is exact next to an edge)."""
+    poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 3)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    nrm = np.asarray(normal, dtype=np.float64)
+    if len(poly) < 3:
+        return np.full(len(pts), np.inf)
+    edges = np.roll(poly, -1, axis=0) - poly
+    outward = np.cross(edges, nrm)  # counter-clockwise about nrm: points outward
+    ln = np.linalg.norm(outward, axis=1)
+    ok = ln > 1e-12
+    outward, base = outward[ok] / ln[ok, None], poly[ok]
+    return np.max(pts @ outward.T - np.einsum("ij,ij->i", outward, base), axis=1)
+
+
+@dataclass(frozen=True)
+class HullSet:
+    """Everything a hulls.json file describes: convex pieces and planar obstacles.
+
+    hulls : tuple of Hull; planes : tuple of PlanarObstacle; frame : "world".
+    (Not to be confused with `kinect2hull.collision.HullSet`, the packed arrays of a
+    distance query.)
+    """
+
+    hulls: tuple[Hull, ...] = ()
+    planes: tuple[PlanarObstacle, ...] = ()
+    frame: str = "world"
+
+    def support(self) -> PlanarObstacle | None:
+        """The plane of kind "support", or None."""
+        return next((p for p in self.planes if p.kind == "support"), None)
