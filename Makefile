@@ -33,7 +33,7 @@ demo: sysdeps $(STAMP)
 	$(VENV)/bin/kinect2hull run pipelines/demo.toml -o $(DEMO_OUT)
 
 test: sysdeps $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) -m pytest -q
+	OMP_NUM_THREADS=1 $(PY) -m pytest
 
 bench: sysdeps $(STAMP)
 	@for b in bench/*.py; do echo "== $$b"; OMP_NUM_THREADS=1 $(PY) $$b --json || exit 1; done
