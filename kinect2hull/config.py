@@ -10,6 +10,7 @@ from typing import Any
 
 from .constants import KINECT_V1_MIN_DEPTH_M
 from .errors import ConfigError
+from .validate import GE0, GE1, GT0, Range, check_fields, check_known_keys
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,13 @@ class IngestConfig:
     """Raw depth units per metre; overrides camera.json (1000 mm PNG, 5000 TUM)."""
     intrinsics: tuple[float, float, float, float] | None = None
     """(fx, fy, cx, cy) in pixels; overrides camera.json."""
+
+    def __post_init__(self) -> None:
+        check_fields(self, "ingest", {"depth_scale": GT0})
+        if self.intrinsics is not None and min(self.intrinsics[:2]) <= 0:
+            raise ConfigError(
+                f"ingest intrinsics: fx and fy must be > 0, got {self.intrinsics!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -86,6 +94,60 @@ class FilterConfig:
     max_objects: int = 0
     """Keep at most this many objects, largest first (0: all)."""
 
+    def __post_init__(self) -> None:
+        check_fields(self, "filter", _FILTER_RANGES)
+        if self.min_depth_m >= self.max_depth_m:
+            raise ConfigError(
+                f"filter min_depth_m: must be < max_depth_m, got {self.min_depth_m!r} "
+                f">= {self.max_depth_m!r}"
+            )
+        lo, hi = self.workspace_min_m, self.workspace_max_m
+        if (lo is None) != (hi is None):
+            raise ConfigError(
+                "filter workspace_min_m/workspace_max_m: give both corners or neither"
+            )
+        if lo is not None and hi is not None and not all(
+            a < b for a, b in zip(lo, hi, strict=True)
+        ):
+            raise ConfigError(
+                f"filter workspace_min_m: must be < workspace_max_m on every axis, got "
+                f"{list(lo)} and {list(hi)}"
+            )
+        if self.support_up is not None and not any(self.support_up):
+            raise ConfigError("filter support_up: must be a non-zero vector")
+        cmax = self.cluster_max_points
+        if cmax is not None and cmax < self.cluster_min_points:
+            raise ConfigError(
+                f"filter cluster_max_points: must be >= cluster_min_points "
+                f"({self.cluster_min_points}), got {cmax!r}"
+            )
+
+
+_FILTER_RANGES = {
+    "min_depth_m": GT0,
+    "max_depth_m": GT0,
+    "flying_k_sigma": GT0,
+    "flying_radius_px": GE1,
+    "flying_max_slope_deg": Range(0.0, 90.0, lo_open=True),
+    "flying_dilate_px": GE0,
+    "voxel_size_m": GT0,
+    "grid_stride": GE1,
+    "window_px": GE1,
+    "statistical_k": GE0,
+    "statistical_std_ratio": GT0,
+    "radius_m": GT0,
+    "radius_min_neighbors": GE0,
+    "plane_threshold_m": GT0,
+    "plane_clearance_m": GE0,
+    "plane_iterations": GE1,
+    "plane_max_tilt_deg": Range(0.0, 90.0),
+    "plane_min_points": Range(3.0),
+    "cluster_tolerance_m": GT0,
+    "cluster_min_points": GE1,
+    "cluster_max_points": GE1,
+    "max_objects": GE0,
+}
+
 
 def _coerce(value: Any) -> Any:
     """TOML arrays become tuples (the frozen configs hold tuples)."""
@@ -96,13 +158,7 @@ def config_from_mapping(cls: type, mapping: dict[str, Any], where: str) -> Any:
     """Build a frozen config `cls` from a TOML table; ConfigError on unknown keys."""
     if not isinstance(mapping, dict):
         raise ConfigError(f"{where}: expected a table, got {type(mapping).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(mapping) - set(fields))
-    if unknown:
-        raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; "
-            f"valid keys: {', '.join(fields)}"
-        )
+    check_known_keys(mapping, [f.name for f in dataclasses.fields(cls)], where)
     kwargs = {k: _coerce(v) for k, v in mapping.items()}
     try:
         return cls(**kwargs)

@@ -23,8 +23,10 @@ from typing import Any
 
 from .config import FilterConfig, IngestConfig, config_from_mapping
 from .errors import ConfigError
+from .validate import check_known_keys, did_you_mean
 
 _TABLES = ("input", "output", "ingest", "filter", "segment", "replay")
+_INPUT_KEYS = ("frame", "cloud", "depth", "color", "camera")
 
 
 @dataclass(frozen=True)
@@ -51,23 +53,29 @@ def load_recipe(path: str | Path) -> Recipe:
         raise ConfigError(f"{path}: recipe not found")
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    unknown = sorted(set(doc) - set(_TABLES))
-    if unknown:
-        raise ConfigError(
-            f"{path}: unknown table(s) {', '.join(unknown)}; valid: {', '.join(_TABLES)}"
-        )
+    check_known_keys(doc, _TABLES, str(path))
+    for name, table in doc.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{path} [{name}]: expected a table, got {table!r}")
     inp = doc.get("input", {})
-    keys = set(inp) - {"frame", "cloud", "depth", "color", "camera"}
-    if keys:
-        raise ConfigError(f"{path} [input]: unknown key(s) {', '.join(sorted(keys))}")
-    if not inp:
+    check_known_keys(inp, _INPUT_KEYS, f"{path} [input]")
+    for k, v in inp.items():
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"{path} [input] {k}: must be a path string, got {v!r}")
+    if not ({"frame", "cloud", "depth"} & set(inp)):
         raise ConfigError(f"{path}: [input] needs frame, cloud or depth+camera")
+    if len({"frame", "cloud", "depth"} & set(inp)) > 1:
+        raise ConfigError(f"{path} [input]: give only one of frame, cloud, depth")
     out = doc.get("output", {})
-    keys = set(out) - {"dir", "formats", "preview"}
-    if keys:
-        raise ConfigError(f"{path} [output]: unknown key(s) {', '.join(sorted(keys))}")
+    check_known_keys(out, ("dir", "formats", "preview"), f"{path} [output]")
+    if not isinstance(out.get("dir", "x"), str) or not out.get("dir", "x"):
+        raise ConfigError(f"{path} [output] dir: must be a path string")
+    if not isinstance(out.get("preview", True), bool):
+        raise ConfigError(
+            f"{path} [output] preview: must be true or false, got {out['preview']!r}"
+        )
     formats = out.get("formats", [])
     if not isinstance(formats, list) or not all(isinstance(f, str) for f in formats):
         raise ConfigError(f"{path} [output]: formats must be a list of strings")
@@ -94,5 +102,53 @@ def load_recipe(path: str | Path) -> Recipe:
         segment=config_from_mapping(
             SegmentConfig, doc.get("segment", {}), f"{path} [segment]"
         ),
-        extra={k: v for k, v in doc.items() if k == "replay"},
+        extra=(
+            {"replay": check_replay_table(doc["replay"], f"{path} [replay]")}
+            if "replay" in doc
+            else {}
+        ),
     )
+
+
+REPLAY_KEYS = ("demo", "controllers", "gifs")
+
+
+def check_replay_table(table: Any, where: str) -> dict[str, Any]:
+    """The [replay] table checked before any work: {"demo", "controllers" (tuple),
+    "gifs"} with only the keys given; ConfigError naming the key otherwise."""
+    from .control import CONTROLLERS
+    from .replay_stage import DEMOS
+
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: expected a table, got {table!r}")
+    check_known_keys(table, REPLAY_KEYS, where)
+    out: dict[str, Any] = {}
+    if "demo" in table:
+        demo = table["demo"]
+        if demo not in DEMOS:
+            raise ConfigError(
+                f"{where} demo: unknown {demo!r}{did_you_mean(demo, DEMOS)}; "
+                f"known: {', '.join(DEMOS)}"
+            )
+        out["demo"] = demo
+    if "controllers" in table:
+        ctrl = table["controllers"]
+        if not isinstance(ctrl, list) or not ctrl:
+            raise ConfigError(
+                f"{where} controllers: must be a non-empty list of names, got {ctrl!r}"
+            )
+        for c in ctrl:
+            if not isinstance(c, str) or c not in CONTROLLERS:
+                raise ConfigError(
+                    f"{where} controllers: unknown {c!r}{did_you_mean(c, CONTROLLERS)}; "
+                    f"known: {', '.join(CONTROLLERS)}"
+                )
+        out["controllers"] = tuple(ctrl)
+    if "gifs" in table:
+        valid = ("all", "none", *CONTROLLERS)
+        if table["gifs"] not in valid:
+            raise ConfigError(
+                f"{where} gifs: must be one of {', '.join(valid)}, got {table['gifs']!r}"
+            )
+        out["gifs"] = table["gifs"]
+    return out

@@ -152,6 +152,9 @@ class SegmentConfig:
     """Objects with fewer points are skipped (reported in `Decomposition.skipped`)."""
 
     def __post_init__(self) -> None:
+        from .validate import check_fields
+
+        check_fields(self, "segment")  # types first (issue 16); ranges below
         check_choice(self.method, METHODS, "segment method")
         check_choice(self.completion, COMPLETION_METHODS, "completion method")
         if not 0.0 < float(self.tau) <= 1.0:

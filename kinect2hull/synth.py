@@ -59,21 +59,58 @@ class SynthConfig:
     jitter_rot_deg: float = 0.0
     """Camera orientation jitter (standard deviation) for recorded sequences."""
 
+    def __post_init__(self) -> None:
+        from .validate import GE0, GE1, GT0, Range, check_fields
+
+        unit, angle = Range(0.0, 1.0), Range(0.0, 90.0, lo_open=True)
+        check_fields(self, "synth", {
+            "width": GE1, "height": GE1, "fx": GT0, "fy": GT0, "depth_scale": GT0,
+            "flying_pixel_prob": unit, "edge_jump_m": GT0, "grazing_deg": angle,
+            "speckle_count": GE0, "jitter_pos_m": GE0, "jitter_rot_deg": GE0,
+        })  # fmt: skip
+        if self.eye_m == self.target_m:
+            from .errors import ConfigError
+
+            raise ConfigError("synth eye_m: must differ from target_m")
+
 
 @dataclass(frozen=True)
 class SceneObject:
-    """One ground-truth object: name, kind, pose (object->world), parameters, mesh."""
+    """One ground-truth object: name, kind, pose (object->world), parameters, mesh.
+
+    `mesh` is closed and outward in the world frame; for a multi-part object its
+    occupancy is the union of the parts' (a boolean union where parts share a face,
+    the parts' meshes side by side where they touch along a line or at a point).
+    `parts` are the object's rigid parts (empty for a single solid); `boundaries` the
+    true contacts between parts: dicts {"parts": [i, j], "contact": "face" | "line" |
+    "point", "plane": [a, b, c, d] (separating plane, part i on the side <= 0),
+    "polygon": (k, 3) contact set in the world frame}. `volume_m3` is the exact
+    volume of the solid (None: the mesh's volume).
+    """
 
     name: str
     kind: str
     pose: np.ndarray
     params: dict
     mesh: trimesh.Trimesh
+    parts: tuple[SceneObject, ...] = ()
+    boundaries: tuple[dict, ...] = ()
+    volume_m3: float | None = None
+
+    @property
+    def volume(self) -> float:
+        """Exact volume of the solid, m^3."""
+        return float(self.mesh.volume if self.volume_m3 is None else self.volume_m3)
+
+    def part_meshes(self) -> list[trimesh.Trimesh]:
+        """The meshes that make up the object's surface (its parts, or itself)."""
+        return [p.mesh for p in self.parts] if self.parts else [self.mesh]
 
 
 @dataclass(frozen=True)
 class Scene:
-    """Ground truth: objects on a table, the support plane, the floor."""
+    """Ground truth: objects on a table, the support plane, the floor, and other
+    non-object surfaces (`structures`: walls, panels) that the camera may see."""
 
     objects: list[SceneObject]
     table: SceneObject
@@ -81,6 +118,7 @@ class Scene:
     support_plane: np.ndarray = field(
         default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0])
     )
+    structures: list[SceneObject] = field(default_factory=list)
 
 
 def _pose(xyz: tuple[float, float, float], yaw_deg: float) -> np.ndarray:
@@ -119,7 +157,14 @@ def tabletop_scene() -> Scene:
     box_size = (0.12, 0.18, 0.10)
     box_pose = _pose((0.42, 0.17, box_size[2] / 2), 25.0)
     box = trimesh.creation.box(extents=box_size, transform=box_pose)
-    box_obj = SceneObject("box", "box", box_pose, {"size_m": list(box_size)}, box)
+    box_obj = SceneObject(
+        "box",
+        "box",
+        box_pose,
+        {"size_m": list(box_size)},
+        box,
+        volume_m3=float(np.prod(box_size)),
+    )
 
     prof, parts = bottle_profile()
     bottle_pose = _pose((0.47, -0.16, 0.0), 0.0)
@@ -133,8 +178,16 @@ def tabletop_scene() -> Scene:
         {"profile_m": prof[:, ::-1].tolist(), "parts": parts},
         bottle,
     )
-    table_size = (1.0, 1.0, 0.05)
-    table_pose = _pose((0.45, 0.0, -table_size[2] / 2), 0.0)
+    table, floor = table_and_floor((1.0, 1.0), (0.45, 0.0))
+    return Scene(objects=[box_obj, bottle_obj], table=table, floor=floor)
+
+
+def table_and_floor(
+    size_xy_m: tuple[float, float], centre_xy_m: tuple[float, float]
+) -> tuple[SceneObject, SceneObject]:
+    """A 5 cm thick table (top at z = 0) and the floor 0.75 m below it."""
+    table_size = (size_xy_m[0], size_xy_m[1], 0.05)
+    table_pose = _pose((centre_xy_m[0], centre_xy_m[1], -table_size[2] / 2), 0.0)
     table = SceneObject(
         "table",
         "box",
@@ -142,7 +195,7 @@ def tabletop_scene() -> Scene:
         {"size_m": list(table_size)},
         trimesh.creation.box(extents=table_size, transform=table_pose),
     )
-    floor_pose = _pose((0.45, 0.0, -0.76), 0.0)
+    floor_pose = _pose((centre_xy_m[0], centre_xy_m[1], -0.76), 0.0)
     floor = SceneObject(
         "floor",
         "box",
@@ -150,7 +203,7 @@ def tabletop_scene() -> Scene:
         {"size_m": [6.0, 6.0, 0.02]},
         trimesh.creation.box(extents=(6.0, 6.0, 0.02), transform=floor_pose),
     )
-    return Scene(objects=[box_obj, bottle_obj], table=table, floor=floor)
+    return table, floor
 
 
 def camera_for(cfg: SynthConfig, rng: np.random.Generator | None = None) -> Camera:
@@ -175,17 +228,62 @@ def camera_for(cfg: SynthConfig, rng: np.random.Generator | None = None) -> Came
     )
 
 
-def _raycaster(scene: Scene):
+def scene_surfaces(scene: Scene) -> tuple[list[trimesh.Trimesh], np.ndarray, np.ndarray]:
+    """Every surface the camera can see, as (meshes, object index, part index).
+
+    Object parts come first in object order (object index i, part index within the
+    object, -1 for single solids), then the table (index n), the floor (n + 1) and
+    the structures (n + 2, ...), all with part index -1.
+    """
+    meshes, obj_idx, part_idx = [], [], []
+    for i, o in enumerate(scene.objects):
+        pm = o.part_meshes()
+        meshes += pm
+        obj_idx += [i] * len(pm)
+        part_idx += list(range(len(pm))) if o.parts else [-1]
+    rest = [scene.table, scene.floor, *scene.structures]
+    n = len(scene.objects)
+    meshes += [s.mesh for s in rest]
+    obj_idx += list(range(n, n + len(rest)))
+    part_idx += [-1] * len(rest)
+    return meshes, np.array(obj_idx, np.int64), np.array(part_idx, np.int64)
+
+
+def _raycaster(meshes) -> object:
+    """Open3D raycasting scene of meshes (anything with .vertices and .faces)."""
     import open3d as o3d
 
     rs = o3d.t.geometry.RaycastingScene()
-    meshes = [o.mesh for o in scene.objects] + [scene.table.mesh, scene.floor.mesh]
     for m in meshes:
         tm = o3d.t.geometry.TriangleMesh()
         tm.vertex.positions = o3d.core.Tensor(np.asarray(m.vertices, dtype=np.float32))
         tm.triangle.indices = o3d.core.Tensor(np.asarray(m.faces, dtype=np.int32))
         rs.add_triangles(tm)
     return rs
+
+
+def true_hits(meshes, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Exact, noise-free depth and the index of the mesh hit at each pixel.
+
+    meshes : sequence of objects with .vertices (n, 3) and .faces (m, 3), world frame
+    (trimesh meshes, `GroundTruthObject`s of scene.json). Returns depth (h, w)
+    float64 metres along the optical axis (0 = no hit) and ids (h, w) int64 (-1 none).
+    """
+    h, w = camera.height, camera.width
+    rs = _raycaster(meshes)
+    rays_cam = camera.ray_directions().reshape(-1, 3)
+    origin = np.broadcast_to(camera.center_world, (h * w, 3))
+    ans = _cast(rs, origin, rays_cam @ camera.camera2world[:3, :3].T)
+    t = ans["t_hit"].astype(np.float64)
+    hit = np.isfinite(t)
+    depth = np.where(hit, t, 0.0).reshape(h, w)  # camera rays have z = 1
+    ids = np.where(hit, ans["geometry_ids"].astype(np.int64), -1).reshape(h, w)
+    return depth, ids
+
+
+def true_depth(meshes, camera: Camera) -> np.ndarray:
+    """(h, w) float64 exact depth in metres of `meshes` seen by `camera`, 0 = no hit."""
+    return true_hits(meshes, camera)[0]
 
 
 def _cast(rs, origins: np.ndarray, dirs: np.ndarray) -> dict:
@@ -210,23 +308,45 @@ def _cast_view(rs, origin: np.ndarray, dirs_w: np.ndarray):
 @dataclass(frozen=True)
 class Render:
     """A simulated frame: raw depth (h, w) uint16, colour (h, w, 3) uint8, the camera,
-    and the id of the object hit at each pixel (-1 none; scene object order, then
-    table, floor)."""
+    the id of the object hit at each pixel (-1 none; scene object order, then
+    table, floor, structures) and the part of that object (-1 none or a single
+    solid)."""
 
     depth_raw: np.ndarray
     color: np.ndarray
     camera: Camera
     hit_id: np.ndarray
+    hit_part: np.ndarray | None = None
 
 
-_ALBEDO = np.array([[200, 120, 40], [40, 140, 60], [150, 150, 150], [90, 80, 70]], float)
+_PALETTE = np.array(
+    [[200, 120, 40], [40, 140, 60], [60, 90, 190], [190, 60, 60], [170, 150, 40]], float
+)
+_TABLE_RGB, _FLOOR_RGB, _STRUCTURE_RGB = (150, 150, 150), (90, 80, 70), (175, 170, 160)
+
+
+def _albedo(obj_idx: np.ndarray, n_objects: int) -> np.ndarray:
+    """(n_meshes + 1, 3) albedo per surface (parts take their object's colour); the
+    last row is for misses."""
+    rgb = []
+    for i in obj_idx:
+        if i < n_objects:
+            rgb.append(_PALETTE[i % len(_PALETTE)])
+        elif i == n_objects:
+            rgb.append(_TABLE_RGB)
+        elif i == n_objects + 1:
+            rgb.append(_FLOOR_RGB)
+        else:
+            rgb.append(_STRUCTURE_RGB)
+    return np.array([*rgb, _FLOOR_RGB], float)
 
 
 def render(scene: Scene, cfg: SynthConfig, rng: np.random.Generator) -> Render:
     """Render one noisy Kinect v1 frame of `scene` (seeded through `rng`)."""
     cam = camera_for(cfg, rng)
     h, w = cam.height, cam.width
-    rs = _raycaster(scene)
+    meshes, obj_idx, part_idx = scene_surfaces(scene)
+    rs = _raycaster(meshes)
     rays_cam = cam.ray_directions().reshape(-1, 3)
     rot = cam.camera2world[:3, :3]
     origin = np.broadcast_to(cam.center_world, (h * w, 3))
@@ -270,12 +390,14 @@ def render(scene: Scene, cfg: SynthConfig, rng: np.random.Generator) -> Render:
     light = np.array([0.3, 0.2, 1.0])
     light /= np.linalg.norm(light)
     shade = 0.35 + 0.65 * np.clip(np.abs(normals @ light), 0, 1)
-    alb = _ALBEDO[np.clip(gid, 0, len(_ALBEDO) - 1)]
+    gid = np.where(hit, gid, len(meshes))
+    alb = _albedo(obj_idx, len(scene.objects))[gid]
     col = np.where(hit[:, None], alb * shade[:, None], 0.0)
     col += rng.normal(0.0, 3.0, col.shape)
     color = np.clip(col, 0, 255).astype(np.uint8).reshape(h, w, 3)
-    hit_id = np.where(hit, gid, -1).reshape(h, w)
-    return Render(depth_raw=depth_raw, color=color, camera=cam, hit_id=hit_id)
+    hit_id = np.append(obj_idx, -1)[gid].reshape(h, w)
+    hit_part = np.append(part_idx, -1)[gid].reshape(h, w)
+    return Render(depth_raw, color, cam, hit_id, hit_part)
 
 
 def _flying_pixels(

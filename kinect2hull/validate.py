@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -98,3 +102,151 @@ def parse_floats(text: str, n: int | None, name: str) -> tuple[float, ...]:
     if not all(np.isfinite(vals)):
         raise ConfigError(f"{name}: values must be finite, got {text!r}")
     return vals
+
+
+#: Largest coordinate magnitude accepted in point, vertex and primitive inputs, metres.
+#: A robot workspace spans metres; 1e6 m (1000 km) keeps squared distances (1e12) and
+#: every product the distance engines form far from float64 overflow (~1e308, reached
+#: by squares of ~1e154), and still resolves 1e-6 m-relative tolerances.
+MAX_ABS_COORD_M = 1e6
+
+
+def check_coordinates(arr: np.ndarray, name: str, error: type = DataError) -> np.ndarray:
+    """Raise `error` when some finite coordinate of `arr` exceeds MAX_ABS_COORD_M."""
+    if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_COORD_M:
+        raise error(
+            f"{name}: coordinate {float(np.max(np.abs(arr))):.3g} m exceeds the "
+            f"{MAX_ABS_COORD_M:g} m limit (wrong units?)"
+        )
+    return arr
+
+
+def did_you_mean(key: str, valid: Any) -> str:
+    """' (did you mean X?)' for the closest of `valid` to `key`; '' if none is close."""
+    import difflib
+
+    close = difflib.get_close_matches(str(key), [str(v) for v in valid], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def check_known_keys(mapping: dict, valid: Any, where: str) -> None:
+    """ConfigError naming the first unknown key of `mapping` with a suggestion."""
+    valid = list(valid)
+    unknown = [k for k in mapping if k not in valid]
+    if unknown:
+        hints = ", ".join(f"{k}{did_you_mean(k, valid)}" for k in unknown)
+        raise ConfigError(
+            f"{where}: unknown key(s) {hints}; valid keys: {', '.join(valid)}"
+        )
+
+
+
+@dataclass(frozen=True)
+class Range:
+    """Allowed interval of a numeric config field (bounds None: unbounded)."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def contains(self, v: float) -> bool:
+        if self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo):
+            return False
+        if self.hi is not None and (v >= self.hi if self.hi_open else v > self.hi):
+            return False
+        return True
+
+    def text(self) -> str:
+        if self.hi is None:
+            return f"{'>' if self.lo_open else '>='} {self.lo:g}"
+        if self.lo is None:
+            return f"{'<' if self.hi_open else '<='} {self.hi:g}"
+        return (
+            f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}"
+            f"{')' if self.hi_open else ']'}"
+        )
+
+
+GT0 = Range(0.0, lo_open=True)
+GE0 = Range(0.0)
+GE1 = Range(1.0)
+
+
+def _type_name(tp: Any) -> str:
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[
+        tp
+    ]
+
+
+def check_value(value: Any, tp: Any, name: str) -> Any:
+    """`value` coerced to the annotation `tp` (bool, int, float, str, tuples of those,
+    `X | None`); ConfigError naming `name` and the value otherwise. Other annotations
+    pass through unchanged. Integral floats are accepted for ints (TOML `10.0`)."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None and len(args) < len(typing.get_args(tp)):
+            return None
+        if len(args) != 1:
+            return value
+        return check_value(value, args[0], name)
+    if tp is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise ConfigError(f"{name}: must be true or false, got {value!r}")
+    if tp in (int, float):
+        ok_num = isinstance(value, (int, float, np.integer, np.floating))
+        if not ok_num or isinstance(value, (bool, np.bool_)):
+            raise ConfigError(f"{name}: must be {_type_name(tp)}, got {value!r}")
+        v = float(value)
+        if not np.isfinite(v):
+            raise ConfigError(f"{name}: must be finite, got {value!r}")
+        if tp is int:
+            if not v.is_integer():
+                raise ConfigError(f"{name}: must be an integer, got {value!r}")
+            return int(value)
+        return v
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
+            raise ConfigError(f"{name}: must be a list of numbers, got {value!r}")
+        items = list(value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            inner = [args[0]] * len(items)
+        else:
+            inner = list(args)
+            if len(items) != len(inner):
+                raise ConfigError(
+                    f"{name}: must hold {len(inner)} values, got {len(items)}"
+                )
+        return tuple(
+            check_value(x, t, name) for x, t in zip(items, inner, strict=True)
+        )
+    return value
+
+
+def check_fields(
+    cfg: Any, prefix: str, ranges: dict[str, Range] | None = None
+) -> None:
+    """Type-check (and coerce in place) every field of the frozen dataclass `cfg` by its
+    annotation, then check `ranges` (tuple fields: every element). Call it first in
+    `__post_init__`; ConfigError "prefix field: problem, got value"."""
+    hints = typing.get_type_hints(type(cfg))
+    ranges = ranges or {}
+    for fld in dataclasses.fields(cfg):
+        name = f"{prefix} {fld.name}"
+        old = getattr(cfg, fld.name)
+        new = check_value(old, hints[fld.name], name)
+        rng = ranges.get(fld.name)
+        if rng is not None and new is not None:
+            vals = new if isinstance(new, tuple) else (new,)
+            for v in vals:
+                if not rng.contains(v):
+                    raise ConfigError(f"{name}: must be {rng.text()}, got {old!r}")
+        if new is not old:
+            object.__setattr__(cfg, fld.name, new)
