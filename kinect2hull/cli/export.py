@@ -1,4 +1,4 @@
-"""`kinect2hull export HULLS --format json|obj|mjcf|urdf|glb -o OUT`."""
+"""`kinect2hull export HULLS --format json|obj|mjcf|urdf|glb|moveit-scene -o OUT`."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..exchange.hulls_json import read_hulls
-from ..exchange.mesh_formats import FORMATS, SUFFIX, write_hull_file
+from ..exchange.mesh_formats import FORMATS, GROUPS, SUFFIX, write_hull_file
 from . import emit, main
 
 
@@ -18,8 +18,17 @@ from . import emit, main
     "fmt",
     type=click.Choice(FORMATS),
     required=True,
-    help="json (native), obj (one object per hull, PyBullet), mjcf (MuJoCo: one "
-    "mesh + geom per hull), urdf (one collision per hull STL), glb (viewers).",
+    help="json (native), obj (one object and material per hull: PyBullet, trimesh), "
+    "mjcf (MuJoCo: one mesh + geom per hull), urdf (one static link per hull STL, "
+    "fixed to a root), glb (viewers), moveit-scene (MoveIt .scene: one collision "
+    "object per hull).",
+)
+@click.option(
+    "--group",
+    type=click.Choice(GROUPS),
+    default="hull",
+    show_default=True,
+    help="urdf/moveit-scene: one link/collision object per hull, or per object.",
 )
 @click.option(
     "-o",
@@ -30,15 +39,19 @@ from . import emit, main
     help="Output file (default: HULLS with the format's suffix).",
 )
 @click.pass_context
-def export_cmd(ctx: click.Context, hulls: Path, fmt: str, out: Path | None) -> None:
+def export_cmd(
+    ctx: click.Context, hulls: Path, fmt: str, group: str, out: Path | None
+) -> None:
     """Write the hull set HULLS (hulls.json) in another format."""
     hs, doc = read_hulls(hulls)
     out = out or hulls.with_suffix(SUFFIX[fmt])
     extra = {k: v for k, v in doc.items() if k not in ("schema", "frame", "units")}
-    written = write_hull_file(out, hs, fmt, **(extra if fmt == "json" else {}))
+    written = write_hull_file(
+        out, hs, fmt, group=group, **(extra if fmt == "json" else {})
+    )
     emit(
         ctx,
         {"format": fmt, "hulls": len(hs), "outputs": [str(p) for p in written]},
         f"wrote {len(hs)} hull(s) as {fmt}: {out}"
-        + (f" (+{len(written) - 1} mesh files)" if len(written) > 1 else ""),
+        + (f" (+{len(written) - 1} side files)" if len(written) > 1 else ""),
     )
