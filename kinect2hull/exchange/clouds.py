@@ -2,8 +2,9 @@
 
 Organised PCD clouds (HEIGHT > 1) keep their grid: points come back as (h*w, 3) in
 row-major pixel order with NaN for invalid pixels, so image-space filters still apply.
-Data decoding is Open3D's (it handles LZF-compressed PCD); the header is parsed here to
-recover the grid and to give clear errors.
+ASCII and binary data are decoded by our own readers (`cloud_parse`), which name the
+file and line of any bad token; LZF-compressed PCD is decoded by Open3D after its
+sizes are checked.
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..validate import check_coordinates
 from .atomic import write_atomic
+from .cloud_parse import _split_header, pcd_layout, read_pcd_data, read_ply
 
 
 @dataclass(frozen=True)
@@ -94,30 +97,64 @@ def read_cloud(path: str | Path) -> RawCloud:
         raise DataError(
             f"{path}: unsupported point cloud format {suffix!r} (use .ply or .pcd)"
         )
+    try:
+        if suffix == ".ply":
+            pts, colors = read_ply(path)
+        elif head["DATA"][0].lower() != "binary_compressed":
+            pts, colors = read_pcd_data(path, head, organised=grid is not None)
+        else:
+            pts, colors = _read_compressed_pcd(path, head, grid)
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read ({exc})") from None
+    if len(pts) == 0:
+        raise DataError(f"{path}: the cloud holds no points")
+    if grid is not None and not np.isfinite(pts).any():
+        raise DataError(f"{path}: every point is NaN")
+    check_coordinates(np.nan_to_num(pts), str(path))
+    return RawCloud(points=pts, colors=colors, grid=grid)
+
+
+def _read_compressed_pcd(
+    path: Path, head: dict[str, list[str]], grid: tuple[int, int] | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """LZF-compressed PCD through Open3D, after checking its sizes against the header;
+    then the same finiteness rules as the own readers."""
+    _names, dtype, n = pcd_layout(path, head)
+    data = path.read_bytes()
+    _header, start = _split_header(path, data, b"DATA")
+    if len(data) - start < 8:
+        raise DataError(f"{path}: binary_compressed data lacks its size words")
+    csize, usize = (int(v) for v in np.frombuffer(data, "<u4", 2, start))
+    if usize != n * dtype.itemsize:
+        raise DataError(
+            f"{path}: compressed data unpacks to {usize} bytes, POINTS {n} x "
+            f"{dtype.itemsize}-byte records need {n * dtype.itemsize}"
+        )
+    if csize > len(data) - start - 8:
+        raise DataError(
+            f"{path}: compressed data holds {len(data) - start - 8} bytes, its header "
+            f"word says {csize} (truncated)"
+        )
     o3d = _o3d()
     from .images import _quiet_native_stderr
 
-    with _quiet_native_stderr():  # RPly prints its own parse errors to fd 2
+    with _quiet_native_stderr():
         pc = o3d.io.read_point_cloud(
             str(path), remove_nan_points=False, remove_infinite_points=False
         )
     pts = np.asarray(pc.points, dtype=np.float64)
-    if len(pts) == 0:
-        raise DataError(f"{path}: no points could be read (truncated or malformed file)")
-    if grid is not None and len(pts) != grid[0] * grid[1]:
+    if len(pts) != n:
+        raise DataError(f"{path}: read {len(pts)} points but the header promises {n}")
+    bad = np.isinf(pts).any(axis=1) | (np.isnan(pts).any(axis=1) & (grid is None))
+    if bad.any():
         raise DataError(
-            f"{path}: read {len(pts)} points but the header promises {grid[0] * grid[1]}"
+            f"{path}: point {int(np.flatnonzero(bad)[0])} holds NaN or inf; "
+            f"{int(bad.sum())} such point(s) in all"
         )
-    pts = np.where(np.isfinite(pts).all(axis=1, keepdims=True), pts, np.nan)
-    if grid is None and not np.isfinite(pts).all():
-        bad = int(np.count_nonzero(~np.isfinite(pts).all(axis=1)))
-        raise DataError(f"{path}: {bad} point(s) hold NaN or inf in an unorganised cloud")
-    if grid is not None and not np.isfinite(pts).any():
-        raise DataError(f"{path}: every point is NaN")
     colors = None
     if pc.has_colors():
         colors = np.clip(np.asarray(pc.colors) * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    return RawCloud(points=pts, colors=colors, grid=grid)
+    return pts, colors
 
 
 def write_ply(
