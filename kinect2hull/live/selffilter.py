@@ -1,0 +1,128 @@
+"""Robot self-filter: remove the robot's own pixels from a depth image.
+
+As MoveIt's depth self-filter (mesh_filter: link geometry rendered into the camera,
+`padding` added to every surface, `scale` applied to its size), with the link
+capsules of the robot model as the geometry: every capsule becomes radius
+`r * scale + padding` about a segment scaled by `scale` about its midpoint, and is
+ray cast into the image (`render.cast_capsules`, only on each capsule's pixel window).
+A pixel is removed when
+
+- its measured point lies inside a padded capsule (entry <= z <= exit: "model"), or
+- its ray passes through the unpadded capsule and it measures at or behind the padded
+  entry ("shadow": the camera cannot see through the arm, so such a return is a mixed
+  pixel or multipath, never a surface).
+
+Pixels in front of the padded arm (something between camera and robot) are kept, and
+so are pixels seen past the padding ring beside the arm (the real scene right next to
+the gripper).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import ConfigError
+from ..robots import collision_geometry, get_robot, with_base
+from ..robots.dh import RobotModel
+from .render import cast_capsules
+
+
+@dataclass(frozen=True)
+class SelfFilterConfig:
+    """Self-filter geometry (MoveIt's defaults)."""
+
+    padding_m: float = 0.01
+    """Added to every capsule radius (MoveIt depth self-filter default 1 cm)."""
+    scale: float = 1.0
+    """Size factor of every capsule (radius and length), MoveIt default 1.0."""
+    shadow: bool = True
+    """Also remove returns behind the unpadded arm (mixed pixels and multipath)."""
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.padding_m) and self.padding_m >= 0):
+            raise ConfigError(
+                f"self-filter padding_m: must be >= 0, got {self.padding_m}"
+            )
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise ConfigError(f"self-filter scale: must be > 0, got {self.scale}")
+
+
+@dataclass(frozen=True)
+class RobotInView:
+    """A robot model placed in the world: `model` with its base at `base2world`."""
+
+    model: RobotModel
+
+    @classmethod
+    def named(cls, name: str, base2world: Any = None) -> RobotInView:
+        model = get_robot(name)
+        if base2world is not None:
+            model = with_base(model, np.asarray(base2world, dtype=np.float64))
+        return cls(model)
+
+    def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """((k, 2, 3) segment ends, (k,) radii), world frame, metres, at joints q."""
+        geo = collision_geometry(self.model, np.asarray(q, dtype=np.float64))
+        return geo.capsules, geo.radii
+
+
+def padded(
+    segments: np.ndarray, radii: np.ndarray, cfg: SelfFilterConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Capsules scaled about their midpoints and padded: (k, 2, 3), (k,)."""
+    segs = np.asarray(segments, dtype=np.float64)
+    mid = segs.mean(axis=1, keepdims=True)
+    return mid + cfg.scale * (segs - mid), cfg.scale * np.asarray(radii) + cfg.padding_m
+
+
+def self_filter_mask(
+    depth_m: np.ndarray,
+    camera: Camera,
+    segments_world: np.ndarray,
+    radii: np.ndarray,
+    cfg: SelfFilterConfig = SelfFilterConfig(),
+) -> np.ndarray:
+    """(h, w) bool: the pixels of `depth_m` (metres, 0 = none) that belong to the robot.
+
+    segments_world : (k, 2, 3) capsule segment ends, metres, world frame.
+    radii : (k,) capsule radii, metres (before scale and padding).
+    """
+    z = np.asarray(depth_m)
+    if z.shape != (camera.height, camera.width):
+        raise ValueError(
+            f"depth_m: shape {z.shape} does not match the camera "
+            f"({camera.height}, {camera.width})"
+        )
+    w2c = camera.world2camera
+    segs = np.asarray(segments_world, dtype=np.float64)
+    seg_cam = segs @ w2c[:3, :3].T + w2c[:3, 3]
+    ps, pr = padded(seg_cam, radii, cfg)
+    removed = np.zeros(z.shape, dtype=bool)
+    outer = cast_capsules(camera, ps, pr)
+    inner = None
+    if cfg.shadow:
+        cs, cr = padded(seg_cam, radii, SelfFilterConfig(0.0, cfg.scale, False))
+        inner = cast_capsules(camera, cs, cr)
+    core = {}
+    if inner is not None:
+        core = dict(
+            zip(inner.index, zip(inner.windows, inner.entry, strict=True), strict=True)
+        )
+    for k, (v0, v1, u0, u1), t_in, t_out in zip(
+        outer.index, outer.windows, outer.entry, outer.exit, strict=True
+    ):
+        zw = z[v0:v1, u0:u1]
+        valid = zw > 0
+        hit = valid & (zw >= t_in) & (zw <= t_out)
+        if k in core:
+            (cv0, cv1, cu0, cu1), c_in = core[k]
+            # the core window lies inside the padded one: place it
+            sub = np.full(zw.shape, np.inf, dtype=np.float32)
+            sub[cv0 - v0 : cv1 - v0, cu0 - u0 : cu1 - u0] = c_in
+            hit |= valid & np.isfinite(sub) & (zw >= t_in)
+        removed[v0:v1, u0:u1] |= hit
+    return removed
