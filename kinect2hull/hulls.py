@@ -7,7 +7,7 @@ metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -76,54 +76,6 @@ class Hull:
             volume_m3=self.volume_m3,
             n_points=self.n_points,
             meta=dict(self.meta),
-        )
-
-
-@dataclass(frozen=True)
-class HullSet:
-    """An ordered, immutable set of hulls in one frame (a sequence of `Hull`).
-
-    hulls : tuple[Hull, ...], the convex pieces.
-    planes : tuple, planar obstacles (each with its own `transformed(a2b)`); empty when
-        the set has none.
-    frame : str, name of the frame the coordinates are in ("world" by default).
-
-    Indexing, iteration and `len` act on `hulls`, so code written for a list of hulls
-    works unchanged.
-    """
-
-    hulls: tuple = ()
-    planes: tuple = ()
-    frame: str = "world"
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "hulls", tuple(self.hulls))
-        object.__setattr__(self, "planes", tuple(self.planes))
-
-    def __len__(self) -> int:
-        return len(self.hulls)
-
-    def __iter__(self):
-        return iter(self.hulls)
-
-    def __getitem__(self, index):
-        if isinstance(index, slice):
-            return HullSet(self.hulls[index], self.planes, self.frame)
-        return self.hulls[index]
-
-    def by_id(self, hull_id: str) -> Hull:
-        """The hull whose id is `hull_id`; KeyError naming it when absent."""
-        for h in self.hulls:
-            if h.id == hull_id:
-                return h
-        raise KeyError(f"no hull with id {hull_id!r}")
-
-    def transformed(self, a2b: np.ndarray, frame: str | None = None) -> HullSet:
-        """Every hull and plane moved by the rigid (4, 4) `a2b`; `frame` names frame b."""
-        return HullSet(
-            tuple(h.transformed(a2b) for h in self.hulls),
-            tuple(p.transformed(a2b) for p in self.planes),
-            self.frame if frame is None else frame,
         )
 
 
@@ -256,6 +208,22 @@ class PlanarObstacle:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return pts @ np.asarray(self.normal, dtype=np.float64) + float(self.offset)
 
+    def transformed(self, a2b: np.ndarray) -> PlanarObstacle:
+        """This plane moved by the rigid (4, 4) transform `a2b` (frame a -> frame b)."""
+        from .validate import check_transform
+
+        t = check_transform(a2b, name=f"plane {self.id} transform")
+        rot, trans = t[:3, :3], t[:3, 3]
+        normal = rot @ np.asarray(self.normal, dtype=np.float64)
+        poly = np.asarray(self.polygon, dtype=np.float64).reshape(-1, 3)
+        return replace(
+            self,
+            normal=normal,
+            offset=float(self.offset) - float(normal @ trans),
+            polygon=poly @ rot.T + trans,
+            meta=dict(self.meta),
+        )
+
     def within_bounds(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
         """(n,) bool: the projection of each point onto the plane lies inside the
         polygon grown by `margin_m` (e.g. a controller's activation distance)."""
@@ -288,12 +256,43 @@ class HullSet:
 
     hulls : tuple of Hull; planes : tuple of PlanarObstacle; frame : "world".
     (Not to be confused with `kinect2hull.collision.HullSet`, the packed arrays of a
-    distance query.)
+    distance query.) Indexing, iteration and `len` act on `hulls`, so code written for
+    a list of hulls works unchanged.
     """
 
     hulls: tuple[Hull, ...] = ()
     planes: tuple[PlanarObstacle, ...] = ()
     frame: str = "world"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hulls", tuple(self.hulls))
+        object.__setattr__(self, "planes", tuple(self.planes))
+
+    def __len__(self) -> int:
+        return len(self.hulls)
+
+    def __iter__(self):
+        return iter(self.hulls)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return HullSet(self.hulls[index], self.planes, self.frame)
+        return self.hulls[index]
+
+    def by_id(self, hull_id: str) -> Hull:
+        """The hull whose id is `hull_id`; KeyError naming it when absent."""
+        for h in self.hulls:
+            if h.id == hull_id:
+                return h
+        raise KeyError(f"no hull with id {hull_id!r}")
+
+    def transformed(self, a2b: np.ndarray, frame: str | None = None) -> HullSet:
+        """Every hull and plane moved by the rigid (4, 4) `a2b`; `frame` names frame b."""
+        return HullSet(
+            tuple(h.transformed(a2b) for h in self.hulls),
+            tuple(p.transformed(a2b) for p in self.planes),
+            self.frame if frame is None else frame,
+        )
 
     def support(self) -> PlanarObstacle | None:
         """The plane of kind "support", or None."""
