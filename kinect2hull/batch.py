@@ -1,13 +1,17 @@
 """Batch processing of recorded depth sequences: one task per frame, on a local process
 pool (spawn, OMP_NUM_THREADS=1 per worker) or on a Dask cluster.
 
-Per frame, `OUT/frames/<id>/` receives `frame_hulls.json` (frame-local ids) and, last,
-`manifest.json` holding the task hash (inputs' sha256 + resolved config + package
-version). A frame whose manifest holds the same hash is finished and skipped; every
-write is atomic, so a run killed at any moment loses no finished frame. After all tasks,
-ids are made stable across frames (`tracking.assign_ids`) and each frame's `hulls.json`
-is written with them; `OUT/summary.json` records every frame's status, counts, timings
-and the one-line error of frames that failed.
+Per frame, `OUT/frames/<id>/` is one output set (`exchange.atomic.output_set`, swapped
+in by rename): `frame_hulls.json` (frame-local ids), `hulls.json` (the same hulls; ids
+frame-local until the batch ends, `"ids": "frame-local"`) and `manifest.json` holding
+the task hash (inputs' sha256 + resolved config + package version) and the frame's
+figures. So after a kill at any instant a frame folder is absent, the complete old
+result or the complete new one, and its hulls.json always matches its manifest. A frame
+whose manifest holds the same hash is finished and skipped (its figures are kept in
+the summary). After all tasks, ids are made stable across frames
+(`tracking.assign_ids`) and each frame's `hulls.json` is rewritten (atomically) with
+them, `"ids": "tracked"`; `OUT/summary.json` records every frame's status, counts,
+timings and the one-line error of frames that failed.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from typing import Any
 from . import __version__
 from .config import FilterConfig, IngestConfig, config_from_mapping, config_to_dict
 from .errors import ConfigError, DataError, Kinect2HullError
-from .exchange.atomic import write_json_atomic
+from .exchange.atomic import check_output_dir, output_set, write_json_atomic
 from .exchange.sequence import FrameSpec, discover_frames
 from .manifest import sha256_file
 
@@ -33,6 +37,7 @@ log = logging.getLogger("kinect2hull")
 
 ENGINES = ("local", "dask")
 FRAME_HULLS = "frame_hulls.json"
+_DOC_KEYS = ("schema", "frame", "units", "ids", "frame_id")
 
 
 @dataclass(frozen=True)
@@ -69,21 +74,38 @@ def _task_hash(spec: FrameSpec, configs: dict[str, Any], seed: int) -> str:
     return h.hexdigest()
 
 
-def _is_done(frame_dir: Path, task_hash: str) -> bool:
+def _read_manifest(frame_dir: Path) -> dict:
     try:
         man = json.loads((frame_dir / "manifest.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
+        return {}
+    return man if isinstance(man, dict) else {}
+
+
+def _is_done(frame_dir: Path, task_hash: str) -> bool:
+    man = _read_manifest(frame_dir)
     return (
         man.get("config", {}).get("task_hash") == task_hash
         and (frame_dir / FRAME_HULLS).is_file()
+        and (frame_dir / "hulls.json").is_file()
     )
+
+
+_ROW_KEYS = ("objects", "hulls", "points", "timings_s", "seconds", "warnings")
+
+
+def _cached_row(frame_dir: Path, frame_id: str) -> dict:
+    """A skipped frame's summary row: its figures from the run that computed it."""
+    res = _read_manifest(frame_dir).get("frame_result", {})
+    kept = {k: res[k] for k in _ROW_KEYS if isinstance(res, dict) and k in res}
+    return {"frame_id": frame_id, "status": "cached", **kept}
 
 
 def process_frame(task: dict) -> dict:
     """Run scan-to-hulls on one frame (in a worker process). Never raises: failures come
     back as {"status": "failed", "error": one line}."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from .exchange.hulls_json import read_hulls, write_hulls
     from .pipeline import FrameInput, scan_to_hulls
     from .segment import SegmentConfig
 
@@ -99,28 +121,42 @@ def process_frame(task: dict) -> dict:
             camera=Path(task["camera"]) if task["camera"] else None,
             camera_doc=task["camera_doc"],
         )
-        s = scan_to_hulls(
-            inp,
-            Path(task["out_dir"]),
-            icfg,
-            fcfg,
-            scfg,
-            task["seed"],
-            preview=False,
-            command="batch",
-            objects_ply=False,
-            hulls_name=FRAME_HULLS,
-            extra_manifest={"task_hash": task["hash"]},
-        )
-        return {
-            "frame_id": fid,
-            "status": "ok",
-            "objects": s["objects"],
-            "hulls": len(s["hulls"]),
-            "points": s["points"],
-            "timings_s": s["timings_s"],
-            "seconds": round(time.perf_counter() - t0, 4),
-        }
+        with output_set(task["out_dir"]) as tmp:
+            s = scan_to_hulls(
+                inp,
+                Path(task["out_dir"]),
+                icfg,
+                fcfg,
+                scfg,
+                task["seed"],
+                preview=False,
+                command="batch",
+                objects_ply=False,
+                hulls_name=FRAME_HULLS,
+                extra_manifest={"task_hash": task["hash"]},
+                write_dir=tmp,
+            )
+            hulls, meta = read_hulls(tmp / FRAME_HULLS)
+            extra = {k: v for k, v in meta.items() if k not in _DOC_KEYS}
+            write_hulls(
+                tmp / "hulls.json", hulls, **extra, frame_id=fid, ids="frame-local"
+            )
+            row = {
+                "frame_id": fid,
+                "status": "ok",
+                "objects": s["objects"],
+                "hulls": len(s["hulls"]),
+                "points": s["points"],
+                "timings_s": s["timings_s"],
+                "seconds": round(time.perf_counter() - t0, 4),
+            }
+            if s["warnings"]:
+                row["warnings"] = s["warnings"]
+            man = json.loads((tmp / "manifest.json").read_text(encoding="utf-8"))
+            man["outputs"] = sorted({*man["outputs"], "hulls.json"})
+            man["frame_result"] = {k: row[k] for k in _ROW_KEYS if k in row}
+            write_json_atomic(tmp / "manifest.json", man)
+        return row
     except Kinect2HullError as exc:
         err = str(exc)
     except Exception as exc:  # isolation: one bad frame must not stop the batch
@@ -241,7 +277,15 @@ def run_batch(
         )
     if cfg.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {cfg.workers}")
+    check_output_dir(out_dir)
     frames = discover_frames(input_dir)
+    try:  # writable? said now, not after the first frame's work
+        (out_dir / "frames").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DataError(
+            f"{out_dir}: output folder not writable ({exc.strerror}); "
+            "choose another folder"
+        ) from None
     configs = {
         "ingest": config_to_dict(icfg),
         "filter": config_to_dict(fcfg),
@@ -254,7 +298,7 @@ def run_batch(
         fdir = out_dir / "frames" / spec.frame_id
         h = _task_hash(spec, configs, seed)
         if not cfg.force and _is_done(fdir, h):
-            results[spec.frame_id] = {"frame_id": spec.frame_id, "status": "cached"}
+            results[spec.frame_id] = _cached_row(fdir, spec.frame_id)
             continue
         tasks.append(
             {
@@ -311,9 +355,13 @@ def run_batch(
             )
             for h in hulls
         ]
-        extra = {k: v for k, v in meta.items() if k not in ("schema", "frame", "units")}
+        extra = {k: v for k, v in meta.items() if k not in _DOC_KEYS}
         write_hulls(
-            out_dir / "frames" / fid / "hulls.json", stable, **extra, frame_id=fid
+            out_dir / "frames" / fid / "hulls.json",
+            stable,
+            **extra,
+            frame_id=fid,
+            ids="tracked",
         )
         results[fid]["hull_ids"] = [h.id for h in stable]
     rows = [

@@ -18,6 +18,12 @@ class DataError(Kinect2HullError, ValueError):
     exit_code = 1
 
 
+class NoObjectsError(DataError):
+    """The scene holds no object (a blank wall, an empty table): the filter found
+    nothing above the support plane. Stages turn it into an empty hull set (with a
+    warning) unless objects are required. Exit code 1 when raised."""
+
+
 class ConfigError(Kinect2HullError, ValueError):
     """A usage or configuration problem (bad option, bad recipe, bad camera JSON field).
 

@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from .config import FilterConfig
 from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
-from .errors import DataError
+from .errors import DataError, NoObjectsError
 from .ingest import Cloud
 from .noise import axial_sigma_m
 
@@ -461,7 +461,7 @@ def filter_cloud(
 
 
 def _no_objects(cfg: FilterConfig) -> DataError:
-    return DataError(
+    return NoObjectsError(
         f"no object left after filtering (no cluster of >= {cfg.cluster_min_points} "
         "points above the support plane)"
     )
@@ -542,7 +542,7 @@ def _filter_organised(
     removed["support_plane_grid"] = int(np.count_nonzero(~above))
     cand = cand[above]
     if len(cand) == 0:
-        raise DataError("no points left above the support plane")
+        raise NoObjectsError("no points left above the support plane")
     if cfg.statistical_k > 0 or cfg.radius_min_neighbors > 0:
         dist = organised_neighbor_distances(gpts, gshape, cand, cfg.window_px)
         keep = np.ones(len(cand), dtype=bool)

@@ -1,8 +1,16 @@
 """Stage functions: read artifacts -> pure core -> write artifacts + manifest.
 
-Every stage computes in memory first and writes its outputs only when it has
-succeeded, each file atomically, so a failure leaves no half-written output and never
-touches results already on disk.
+Every stage checks its output folder first, computes in memory, and writes its whole
+output set through `exchange.atomic.output_set`: into a temporary sibling folder that
+is swapped in by rename when the stage has succeeded. A failure or an interruption
+(Ctrl-C, SIGKILL) at any instant leaves either the complete old set or the complete new
+set, never a mixture. The staged commands (ingest, filter, segment) share a folder, so
+each adds its files to the set already there (`merge=True`); scan-to-hulls and run
+replace the folder's set.
+
+An empty scene (nothing above the support plane) is a result: an empty hull set with a
+warning on stderr and the reason recorded in hulls.json and the manifest, so a
+controller never keeps stale hulls; `require_objects=True` makes it an error again.
 """
 
 from __future__ import annotations
@@ -16,9 +24,9 @@ import numpy as np
 
 from .camera import Camera
 from .config import FilterConfig, IngestConfig, config_to_dict
-from .errors import ConfigError, DataError
+from .errors import ConfigError, DataError, NoObjectsError
 from .exchange import artifacts
-from .exchange.atomic import write_json_atomic
+from .exchange.atomic import output_set, write_json_atomic
 from .exchange.camera_json import read_camera
 from .exchange.clouds import read_cloud, write_ply
 from .exchange.hulls_json import write_hulls
@@ -84,6 +92,10 @@ def resolve_frame(
             raise DataError(f"{f}: not a frame folder or a .ply/.pcd cloud")
         else:
             raise DataError(f"{f}: no such frame folder or file")
+    for opt, p in (("--depth", d), ("--color", c), ("--camera", k)):
+        if p is not None and not p.is_file():
+            what = "is a folder, not a file" if p.is_dir() else "file not found"
+            raise DataError(f"{p}: {what} ({opt})")
     if cl is None and d is None:
         raise ConfigError("no input: give a FRAME folder, a .ply/.pcd cloud, or --depth")
     if cl is None and k is None:
@@ -152,24 +164,39 @@ def _finish_manifest(m: Manifest, out_dir: Path, written: list[Path]) -> Path:
     return write_json_atomic(out_dir / "manifest.json", m.to_dict())
 
 
+def _empty_scene(where: Any, exc: NoObjectsError, require_objects: bool) -> str:
+    """The warning for an empty scene, or the error when objects are required."""
+    if require_objects:
+        raise DataError(f"{where}: {exc} (--require-objects)") from None
+    msg = f"{where}: empty scene, {exc}; writing an empty hull set"
+    log.warning("warning: %s", msg)
+    return msg
+
+
+def _final(paths: list[Path], out_dir: Path) -> list[str]:
+    """Where files written into an output set's temporary folder end up."""
+    return [str(out_dir / Path(p).name) for p in paths]
+
+
 # --------------------------------------------------------------------------- stages
 def run_ingest(inp: FrameInput, out_dir: Path, icfg: IngestConfig, seed: int) -> dict:
     """Stage `ingest`: frame -> OUT/cloud.npz (+ cloud.ply for viewers) + manifest."""
     m = _manifest("ingest", seed, inp)
     m.config = {"ingest": config_to_dict(icfg)}
-    with m.stage("ingest") as rec:
-        cloud = load_frame(inp, icfg)
-        rec["points"] = len(cloud.points_world)
-    written = [
-        artifacts.write_cloud(out_dir / "cloud.npz", cloud),
-        write_ply(out_dir / "cloud.ply", cloud.points_world, cloud.colors),
-    ]
-    _finish_manifest(m, out_dir, written)
+    with output_set(out_dir, merge=True) as tmp:
+        with m.stage("ingest") as rec:
+            cloud = load_frame(inp, icfg)
+            rec["points"] = len(cloud.points_world)
+        written = [
+            artifacts.write_cloud(tmp / "cloud.npz", cloud),
+            write_ply(tmp / "cloud.ply", cloud.points_world, cloud.colors),
+        ]
+        _finish_manifest(m, tmp, written)
     return {
         "points": len(cloud.points_world),
         "organised": cloud.depth_m is not None,
         "out": str(out_dir),
-        "outputs": [str(p) for p in written],
+        "outputs": _final(written, out_dir),
     }
 
 
@@ -185,7 +212,7 @@ def _label_colors(n: int) -> np.ndarray:
 
 
 def _objects_ply(out_dir: Path, cloud: Cloud, objects: list[np.ndarray]) -> Path:
-    idx = np.concatenate(objects)
+    idx = np.concatenate(objects) if objects else np.zeros(0, np.int64)
     cols = np.repeat(_label_colors(len(objects)), [len(o) for o in objects], axis=0)
     return write_ply(out_dir / "objects.ply", cloud.points_world[idx], cols)
 
@@ -201,26 +228,42 @@ def _filter_counts(res: FilterResult) -> dict:
     }
 
 
-def run_filter(cloud_path: Path, out_dir: Path, fcfg: FilterConfig, seed: int) -> dict:
-    """Stage `filter`: cloud.npz -> OUT/objects.npz + objects.ply + manifest."""
-    m = _manifest("filter", seed)
-    m.add_input("cloud", cloud_path)
-    m.config = {"filter": config_to_dict(fcfg)}
-    cloud = artifacts.read_cloud_artifact(cloud_path)
-    with m.stage("filter") as rec:
-        res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
-        rec.update(_filter_counts(res))
-    written = [
-        artifacts.write_objects(
-            out_dir / "objects.npz", cloud, res.objects, res.support_plane
-        ),
-        _objects_ply(out_dir, cloud, res.objects),
-    ]
-    _finish_manifest(m, out_dir, written)
+def run_filter(
+    cloud_path: Path,
+    out_dir: Path,
+    fcfg: FilterConfig,
+    seed: int,
+    require_objects: bool = False,
+) -> dict:
+    """Stage `filter`: cloud.npz -> OUT/objects.npz + objects.ply + manifest (an empty
+    scene gives zero objects and a warning unless `require_objects`)."""
+    with output_set(out_dir, merge=True) as tmp:
+        cloud = artifacts.read_cloud_artifact(cloud_path)
+        m = _manifest("filter", seed)
+        m.add_input("cloud", cloud_path)
+        m.config = {"filter": config_to_dict(fcfg)}
+        warnings = []
+        with m.stage("filter") as rec:
+            try:
+                res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
+            except NoObjectsError as exc:
+                warnings.append(_empty_scene(cloud_path, exc, require_objects))
+                res = FilterResult(objects=[], support_plane=None, removed={})
+            rec.update(_filter_counts(res))
+            if warnings:
+                rec["warnings"] = warnings
+        written = [
+            artifacts.write_objects(
+                tmp / "objects.npz", cloud, res.objects, res.support_plane
+            ),
+            _objects_ply(tmp, cloud, res.objects),
+        ]
+        _finish_manifest(m, tmp, written)
     return {
         **_filter_counts(res),
+        "warnings": warnings,
         "out": str(out_dir),
-        "outputs": [str(p) for p in written],
+        "outputs": _final(written, out_dir),
     }
 
 
@@ -229,6 +272,10 @@ def _segment(
 ):
     from .segment import ObjectCloud, decompose_objects_labeled
 
+    if not objects:  # an empty scene: an empty hull set (the caller has warned)
+        from .segment import Decomposition
+
+        return [], Decomposition(hulls=[], labels={})
     objs = [
         ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
         for k, o in enumerate(objects)
@@ -249,19 +296,19 @@ def _write_hull_outputs(
     scfg,
     preview: bool,
     hulls_name: str = "hulls.json",
+    warnings: list[str] | None = None,
 ) -> list[Path]:
-    written = [
-        write_hulls(
-            out_dir / hulls_name, dec.hulls, method=scfg.method, skipped=dec.skipped
-        )
-    ]
+    extra: dict[str, Any] = {"method": scfg.method, "skipped": dec.skipped}
+    if warnings:
+        extra["warnings"] = warnings
+    written = [write_hulls(out_dir / hulls_name, dec.hulls, **extra)]
     if preview:
         from .exchange.preview import write_preview
 
         labels = None
-        if cloud.depth_m is not None:
+        if cloud.depth_m is not None and objs:
             labels = dec.label_image(objs, cloud.camera.width, cloud.camera.height)
-        pts = np.concatenate([o.points_world for o in objs])
+        pts = np.concatenate([o.points_world for o in objs]) if objs else None
         written.append(
             write_preview(out_dir / "preview.png", cloud.depth_m, labels, pts, dec.hulls)
         )
@@ -283,25 +330,40 @@ def _hull_summary(hulls: list[Hull]) -> list[dict]:
 
 
 def run_segment(
-    objects_path: Path, out_dir: Path, scfg, seed: int, preview: bool = False
+    objects_path: Path,
+    out_dir: Path,
+    scfg,
+    seed: int,
+    preview: bool = False,
+    require_objects: bool = False,
 ) -> dict:
-    """Stage `segment`: objects.npz -> OUT/hulls.json (+ preview.png) + manifest."""
-    m = _manifest("segment", seed)
-    m.add_input("objects", objects_path)
-    m.config = {"segment": config_to_dict(scfg)}
-    cloud, objects, plane = artifacts.read_objects(objects_path)
-    if not objects:
-        raise DataError(f"{objects_path}: holds no objects")
-    with m.stage("segment") as rec:
-        objs, dec = _segment(cloud, objects, plane, scfg, seed)
-        rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
-    written = _write_hull_outputs(out_dir, cloud, objs, dec, scfg, preview)
-    _finish_manifest(m, out_dir, written)
+    """Stage `segment`: objects.npz -> OUT/hulls.json (+ preview.png) + manifest. An
+    objects.npz of an empty scene gives an empty hull set and a warning, unless
+    `require_objects`."""
+    with output_set(out_dir, merge=True) as tmp:
+        cloud, objects, plane = artifacts.read_objects(objects_path)
+        m = _manifest("segment", seed)
+        m.add_input("objects", objects_path)
+        m.config = {"segment": config_to_dict(scfg)}
+        warnings = []
+        if not objects:
+            exc = NoObjectsError("the objects file holds no object")
+            warnings.append(_empty_scene(objects_path, exc, require_objects))
+        with m.stage("segment") as rec:
+            objs, dec = _segment(cloud, objects, plane, scfg, seed)
+            rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
+            if warnings:
+                rec["warnings"] = warnings
+        written = _write_hull_outputs(
+            tmp, cloud, objs, dec, scfg, preview, warnings=warnings
+        )
+        _finish_manifest(m, tmp, written)
     return {
         "hulls": _hull_summary(dec.hulls),
         "skipped": dec.skipped,
+        "warnings": warnings,
         "out": str(out_dir),
-        "outputs": [str(p) for p in written],
+        "outputs": _final(written, out_dir),
     }
 
 
@@ -317,59 +379,108 @@ def scan_to_hulls(
     objects_ply: bool = True,
     hulls_name: str = "hulls.json",
     extra_manifest: dict | None = None,
+    require_objects: bool = False,
+    write_dir: Path | None = None,
 ) -> dict:
     """All stages in memory: frame -> objects.ply, hulls.json, preview.png, manifest.
 
-    The manifest is written last, so its presence marks a finished result.
+    The files go into `write_dir` when given (the caller owns the output set and will
+    swap it in as `out_dir`), else into an `output_set(out_dir)` of their own. The
+    manifest is written last. An empty scene gives an empty hull set and a warning
+    unless `require_objects`.
     """
+    if write_dir is None:
+        with output_set(out_dir) as tmp:
+            return scan_to_hulls(
+                inp,
+                out_dir,
+                icfg,
+                fcfg,
+                scfg,
+                seed,
+                preview,
+                command,
+                objects_ply,
+                hulls_name,
+                extra_manifest,
+                require_objects,
+                write_dir=tmp,
+            )
     m = _manifest(command, seed, inp)
     m.config = {
         "ingest": config_to_dict(icfg),
         "filter": config_to_dict(fcfg),
         "segment": config_to_dict(scfg),
     }
+    warnings: list[str] = []
     with m.stage("ingest") as rec:
         cloud = load_frame(inp, icfg)
         rec["points"] = len(cloud.points_world)
     log.info("ingest: %d points", len(cloud.points_world))
     with m.stage("filter") as rec:
-        res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
+        try:
+            res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
+        except NoObjectsError as exc:
+            where = inp.cloud or inp.depth
+            warnings.append(_empty_scene(where, exc, require_objects))
+            res = FilterResult(objects=[], support_plane=None, removed={})
+            rec["warnings"] = warnings
         rec.update(_filter_counts(res))
     log.info("filter: %d object(s) %s", len(res.objects), [len(o) for o in res.objects])
     with m.stage("segment") as rec:
         objs, dec = _segment(cloud, res.objects, res.support_plane, scfg, seed)
         rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
     log.info("segment: %d hull(s)", len(dec.hulls))
-    written = [_objects_ply(out_dir, cloud, res.objects)] if objects_ply else []
-    written += _write_hull_outputs(out_dir, cloud, objs, dec, scfg, preview, hulls_name)
+    wd = write_dir
+    written = [_objects_ply(wd, cloud, res.objects)] if objects_ply else []
+    written += _write_hull_outputs(
+        wd, cloud, objs, dec, scfg, preview, hulls_name, warnings
+    )
     if extra_manifest:
         m.config.update(extra_manifest)
-    _finish_manifest(m, out_dir, written)
+    _finish_manifest(m, wd, written)
     return {
         "points": len(cloud.points_world),
         **_filter_counts(res),
         "hulls": _hull_summary(dec.hulls),
         "skipped": dec.skipped,
+        "warnings": warnings,
         "timings_s": {s["name"]: s["seconds"] for s in m.stages},
         "out": str(out_dir),
-        "outputs": [str(p) for p in written + [out_dir / "manifest.json"]],
+        "outputs": _final(written + [wd / "manifest.json"], out_dir),
     }
 
 
-def run_synth(out_dir: Path, cfg, seed: int, frames: int = 1) -> dict:
-    """`synth`: render the tabletop scene into frame folder(s) with ground truth.
+def run_synth(
+    out_dir: Path,
+    cfg,
+    seed: int,
+    frames: int = 1,
+    layout: str = "box-bottle",
+    layout_camera: bool = True,
+) -> dict:
+    """`synth`: render a tabletop layout into frame folder(s) with ground truth.
 
     frames == 1 writes depth.png, color.png, camera.json, scene.json into `out_dir`;
     frames > 1 writes `out_dir/frame_000/`, ... with independent noise and the camera
-    jitter of `cfg` (each frame's camera.json holds its own, known pose).
+    jitter of `cfg` (each frame's camera.json holds its own, known pose). `layout` is
+    a name of `layouts.LAYOUT_NAMES` ("random" draws the scene and the camera from
+    `seed` before the noise); with `layout_camera` the layout's camera replaces
+    `cfg.eye_m` / `cfg.target_m`.
     """
+    import dataclasses
+
     from .exchange.camera_json import write_camera
     from .exchange.images import write_color_png, write_depth_png
     from .exchange.scene_json import write_scene
-    from .synth import render, tabletop_scene
+    from .layouts import layout_for
+    from .synth import render
 
-    scene = tabletop_scene()
     rng = np.random.default_rng(seed)
+    lay = layout_for(layout, rng)
+    scene = lay.scene
+    if layout_camera:
+        cfg = dataclasses.replace(cfg, eye_m=lay.eye_m, target_m=lay.target_m)
     written = []
     folders = (
         [out_dir] if frames == 1 else [out_dir / f"frame_{i:03d}" for i in range(frames)]
@@ -380,14 +491,15 @@ def run_synth(out_dir: Path, cfg, seed: int, frames: int = 1) -> dict:
             write_depth_png(folder / "depth.png", r.depth_raw),
             write_color_png(folder / "color.png", r.color),
             write_camera(folder / "camera.json", r.camera),
-            write_scene(folder / "scene.json", scene, r.camera.camera2world),
+            write_scene(folder / "scene.json", scene, r.camera.camera2world, layout),
         ]
     m = Manifest(command="synth", seed=seed)
-    m.config = {"synth": config_to_dict(cfg), "frames": frames}
+    m.config = {"synth": config_to_dict(cfg), "frames": frames, "layout": layout}
     _finish_manifest(m, out_dir, [p.relative_to(out_dir) for p in written])
     return {
         "frames": frames,
         "out": str(out_dir),
+        "layout": layout,
         "objects": [o.name for o in scene.objects],
         "valid_depth_fraction": [
             round(float(np.mean(r.depth_raw > 0)), 4) for r in renders

@@ -117,11 +117,12 @@ def test_sigkill_then_resume_gives_the_complete_identical_set(local_run, seq4, t
         start_new_session=True,
     )
     deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "frames").glob("*/manifest.json")):
+    done_glob = "[!.]*/manifest.json"  # not the temporary folder of a frame in progress
+    while time.time() < deadline and not list((out / "frames").glob(done_glob)):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    finished = list((out / "frames").glob("*/manifest.json"))
+    finished = list((out / "frames").glob(done_glob))
     assert 1 <= len(finished) < 4
     assert not (out / "summary.json").exists()
     res = run("--json", "batch", seq4, "-o", out)

@@ -10,8 +10,10 @@ import click
 from .. import pipeline
 from ..config import FilterConfig, IngestConfig
 from ..errors import ConfigError
+from ..exchange.atomic import output_set
 from ..exchange.mesh_formats import export_hulls
 from ..segment import SegmentConfig
+from ..layouts import LAYOUT_NAMES
 from ..synth import SynthConfig
 from . import emit, main, opts_of, seed_option
 from .options import config_from_options, config_options
@@ -25,8 +27,13 @@ _out = click.option(
     "out",
     type=_path_in,
     required=True,
-    help="Output folder (created; existing files of the same name are "
-    "replaced only when the stage succeeds).",
+    help="Output folder (created; its previous result is replaced as a whole, and "
+    "only when the command succeeds).",
+)
+_require_objects = click.option(
+    "--require-objects",
+    is_flag=True,
+    help="Fail (exit 1) on an empty scene instead of writing an empty hull set.",
 )
 
 
@@ -57,21 +64,37 @@ def _summary_line(s: dict) -> str:
     show_default=True,
     help="Number of frames; >1 writes frame_000/... with camera jitter.",
 )
+@click.option(
+    "--layout",
+    type=click.Choice(LAYOUT_NAMES),
+    default="box-bottle",
+    show_default=True,
+    help="Tabletop layout: a named test scene, or 'random' (1-5 objects in JACO's "
+    "reach, camera on a ring 0.9-1.6 m away, all drawn from --seed). The layout's "
+    "camera is used unless --eye-m/--target-m are given.",
+)
 @config_options(SynthConfig)
 @seed_option
 @click.pass_context
-def synth_cmd(ctx, out: Path, frames: int, **kwargs):
-    """Render a simulated Kinect v1 scan of the box-and-bottle tabletop scene.
+def synth_cmd(ctx, out: Path, frames: int, layout: str, **kwargs):
+    """Render a simulated Kinect v1 scan of a tabletop layout (default: the
+    box-and-bottle scene).
 
     Writes depth.png (uint16 mm), color.png, camera.json and the ground truth
-    scene.json (object poses, dimensions and exact meshes) into OUT.
+    scene.json (object poses, dimensions, exact meshes and volumes, parts and their
+    contacts, table, floor and other surfaces) into OUT.
     """
+    own_camera = any(
+        kwargs.get(f"SynthConfig__{k}") is not None for k in ("eye_m", "target_m")
+    )
     cfg = config_from_options(SynthConfig, SynthConfig(), kwargs)
     if frames > 1 and cfg.jitter_pos_m == 0 and cfg.jitter_rot_deg == 0:
         cfg = SynthConfig(
             **{**cfg.__dict__, "jitter_pos_m": 0.005, "jitter_rot_deg": 0.5}
         )
-    s = pipeline.run_synth(out, cfg, opts_of(ctx).seed, frames)
+    s = pipeline.run_synth(
+        out, cfg, opts_of(ctx).seed, frames, layout, layout_camera=not own_camera
+    )
     emit(
         ctx, s, f"wrote {frames} simulated frame(s) of {', '.join(s['objects'])} to {out}"
     )
@@ -96,16 +119,17 @@ def ingest_cmd(ctx, frame, depth, color, camera, out, **kwargs):
 @main.command("filter")
 @click.argument("cloud", type=_path_in)
 @_out
+@_require_objects
 @config_options(FilterConfig)
 @seed_option
 @click.pass_context
-def filter_cmd(ctx, cloud, out, **kwargs):
+def filter_cmd(ctx, cloud, out, require_objects, **kwargs):
     """Remove spurious points and the support plane; split the rest into objects.
 
     CLOUD is the cloud.npz written by `ingest`. Writes OUT/objects.npz and objects.ply.
     """
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
-    s = pipeline.run_filter(cloud, out, fcfg, opts_of(ctx).seed)
+    s = pipeline.run_filter(cloud, out, fcfg, opts_of(ctx).seed, require_objects)
     emit(ctx, s, f"{s['objects']} object(s) {s['object_points']}; " + _summary_line(s))
 
 
@@ -113,16 +137,19 @@ def filter_cmd(ctx, cloud, out, **kwargs):
 @click.argument("objects", type=_path_in)
 @_out
 @click.option("--preview/--no-preview", default=False, help="Also write preview.png.")
+@_require_objects
 @config_options(SegmentConfig)
 @seed_option
 @click.pass_context
-def segment_cmd(ctx, objects, out, preview, **kwargs):
+def segment_cmd(ctx, objects, out, preview, require_objects, **kwargs):
     """Split each object into convex pieces and write OUT/hulls.json.
 
     OBJECTS is the objects.npz written by `filter`.
     """
     scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
-    s = pipeline.run_segment(objects, out, scfg, opts_of(ctx).seed, preview)
+    s = pipeline.run_segment(
+        objects, out, scfg, opts_of(ctx).seed, preview, require_objects
+    )
     emit(ctx, s, f"{len(s['hulls'])} hull(s); " + _summary_line(s))
 
 
@@ -135,12 +162,15 @@ def segment_cmd(ctx, objects, out, preview, **kwargs):
     show_default=True,
     help="Write preview.png (labels on the depth image and a 3-D view).",
 )
+@_require_objects
 @config_options(IngestConfig)
 @config_options(FilterConfig)
 @config_options(SegmentConfig)
 @seed_option
 @click.pass_context
-def scan_to_hulls_cmd(ctx, frame, depth, color, camera, out, preview, **kwargs):
+def scan_to_hulls_cmd(
+    ctx, frame, depth, color, camera, out, preview, require_objects, **kwargs
+):
     """Run ingest, filter and segment on one frame: OUT/hulls.json, objects.ply, manifest.
 
     FRAME is a folder holding depth.png|tif|pgm, camera.json and optionally color.png,
@@ -150,7 +180,16 @@ def scan_to_hulls_cmd(ctx, frame, depth, color, camera, out, preview, **kwargs):
     icfg = _ingest_cfg(kwargs)
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
     scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
-    s = pipeline.scan_to_hulls(inp, out, icfg, fcfg, scfg, opts_of(ctx).seed, preview)
+    s = pipeline.scan_to_hulls(
+        inp,
+        out,
+        icfg,
+        fcfg,
+        scfg,
+        opts_of(ctx).seed,
+        preview,
+        require_objects=require_objects,
+    )
     emit(ctx, s, _scan_text(s))
 
 
@@ -181,9 +220,10 @@ def _scan_text(s: dict) -> str:
     default=None,
     help="Output folder (default: the recipe's [output] dir).",
 )
+@_require_objects
 @seed_option
 @click.pass_context
-def run_cmd(ctx, recipe: Path, out: Path | None):
+def run_cmd(ctx, recipe: Path, out: Path | None, require_objects: bool):
     """Run a TOML pipeline recipe (see pipelines/): scan-to-hulls, exports and, when the
     recipe has a [replay] table and the replay module is installed, the robot replay."""
     from ..recipe import load_recipe
@@ -196,24 +236,42 @@ def run_cmd(ctx, recipe: Path, out: Path | None):
         r.input.get("color"),
         r.input.get("camera"),
     )
-    s = pipeline.scan_to_hulls(
-        inp,
-        out_dir,
-        r.ingest,
-        r.filter,
-        r.segment,
-        opts_of(ctx).seed,
-        r.preview,
-        command=f"run {recipe}",
-    )
-    s["exports"] = []
-    for fmt in r.formats:
-        s["exports"].append(str(export_hulls(out_dir / "hulls.json", fmt, out_dir)))
+    # one output set: hulls, exports and the replay swapped in together
+    with output_set(out_dir) as tmp:
+        s = pipeline.scan_to_hulls(
+            inp,
+            out_dir,
+            r.ingest,
+            r.filter,
+            r.segment,
+            opts_of(ctx).seed,
+            r.preview,
+            command=f"run {recipe}",
+            require_objects=require_objects,
+            write_dir=tmp,
+        )
+        s["exports"] = [
+            str(out_dir / export_hulls(tmp / "hulls.json", fmt, tmp).name)
+            for fmt in r.formats
+        ]
+        if "replay" in r.extra:
+            s["replay"] = _replay(r.extra["replay"], tmp, opts_of(ctx).seed, recipe)
     text = _scan_text(s) + "".join(f"\n  exported {p}" for p in s["exports"])
-    if "replay" in r.extra:
-        s["replay"] = _replay(r.extra["replay"], out_dir, opts_of(ctx).seed, recipe)
+    if "replay" in s:
+        s["replay"] = _retarget(s["replay"], tmp, out_dir)
         text += "\n" + _replay_text(s["replay"], out_dir / "replay")
     emit(ctx, s, text)
+
+
+def _retarget(obj, tmp: Path, out_dir: Path):
+    """Paths into the output set's temporary folder, as they are after the swap."""
+    if isinstance(obj, dict):
+        return {k: _retarget(v, tmp, out_dir) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_retarget(v, tmp, out_dir) for v in obj]
+    if isinstance(obj, str) and obj.startswith(str(tmp)):
+        return str(out_dir) + obj[len(str(tmp)) :]
+    return obj
 
 
 _REPLAY_KEYS = ("demo", "controllers", "gifs")

@@ -104,7 +104,10 @@ def write_objects(
     and pixel index, the support plane, the camera and the depth image (for the
     free-space test of the segmenter)."""
     idx = np.concatenate(objects) if objects else np.zeros(0, np.int64)
-    labels = np.concatenate([np.full(len(o), k, np.int64) for k, o in enumerate(objects)])
+    labels = np.concatenate(
+        [np.zeros(0, np.int64)]
+        + [np.full(len(o), k, np.int64) for k, o in enumerate(objects)]
+    )
     arrays = {
         "kind": np.array(OBJECTS_KIND),
         "points_world": cloud.points_world[idx],
