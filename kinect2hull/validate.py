@@ -19,7 +19,7 @@ def check_points(
     """Return `points` as a C-contiguous (n, 3) float64 array of finite values.
 
     Raises DataError naming `name` and the actual shape when it is not (n, 3), holds
-    NaN/inf, or is empty (unless `allow_empty`).
+    NaN/inf or a coordinate beyond MAX_ABS_COORD_M, or is empty (unless `allow_empty`).
     """
     try:
         arr = np.ascontiguousarray(points, dtype=np.float64)
@@ -32,7 +32,7 @@ def check_points(
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=1)))
         raise DataError(f"{name}: {bad} point(s) hold NaN or inf")
-    return arr
+    return check_coordinates(arr, name)
 
 
 def check_transform(matrix: Any, name: str = "transform") -> np.ndarray:

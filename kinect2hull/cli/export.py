@@ -38,12 +38,23 @@ from . import emit, main
     default=None,
     help="Output file (default: HULLS with the format's suffix).",
 )
+@click.option(
+    "--repair",
+    is_flag=True,
+    help="Rebuild every hull's faces and planes from its vertices (for a hulls.json "
+    "that fails the consistency checks); --format json writes the repaired set.",
+)
 @click.pass_context
 def export_cmd(
-    ctx: click.Context, hulls: Path, fmt: str, group: str, out: Path | None
+    ctx: click.Context,
+    hulls: Path,
+    fmt: str,
+    group: str,
+    out: Path | None,
+    repair: bool = False,
 ) -> None:
     """Write the hull set HULLS (hulls.json) in another format."""
-    hs, doc = read_hulls(hulls)
+    hs, doc = read_hulls(hulls, repair=repair)
     out = out or hulls.with_suffix(SUFFIX[fmt])
     extra = {k: v for k, v in doc.items() if k not in ("schema", "frame", "units")}
     written = write_hull_file(

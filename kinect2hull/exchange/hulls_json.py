@@ -14,9 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import DataError
 from ..hulls import Hull
+from ..validate import check_coordinates
 from .atomic import read_json_document, write_json_atomic
 
 SCHEMA = "kinect2hull.hulls/1"
@@ -64,9 +66,11 @@ def hull_from_dict(d: dict[str, Any], where: str = "hull") -> Hull:
         raise DataError(f"{where}: hull {hid} has too few vertices or planes")
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise DataError(f"{where}: hull {hid} has face indices out of range")
-    return Hull(
-        hid, obj, vertices, faces, planes, centroid, vol, npts, dict(d.get("meta", {}))
-    )
+    check_coordinates(vertices, f"{where}: hull {hid} vertices")
+    meta = d.get("meta", {})
+    if not isinstance(d["id"], str) or not isinstance(meta, dict):
+        raise DataError(f"{where}: hull {hid}: id must be a string and meta an object")
+    return Hull(hid, obj, vertices, faces, planes, centroid, vol, npts, dict(meta))
 
 
 def hulls_document(hulls: list[Hull], **extra: Any) -> dict[str, Any]:
@@ -82,12 +86,124 @@ def write_hulls(path: str | Path, hulls: list[Hull], **extra: Any) -> Path:
     return write_json_atomic(path, hulls_document(hulls, **extra))
 
 
-def read_hulls(path: str | Path) -> tuple[list[Hull], dict[str, Any]]:
-    """Read hulls.json; returns (hulls, the document without the "hulls" list)."""
+def read_hulls(
+    path: str | Path, repair: bool = False
+) -> tuple[list[Hull], dict[str, Any]]:
+    """Read hulls.json; returns (hulls, the document without the "hulls" list).
+
+    Every hull is checked for consistency (`hull_inconsistency`) and ids must be
+    unique; DataError naming the file, the hull and the problem. With `repair`, faces
+    and planes are first rebuilt from the vertices (`repair_hull`)."""
     path = Path(path)
     doc = read_json_document(path, SCHEMA)
     if doc.get("units", "m") != "m" or not isinstance(doc.get("hulls"), list):
         raise DataError(f"{path}: expected units 'm' and a 'hulls' list")
+    if not all(isinstance(h, dict) for h in doc["hulls"]):
+        raise DataError(f"{path}: every entry of 'hulls' must be an object")
     hulls = [hull_from_dict(h, where=str(path)) for h in doc["hulls"]]
+    check_unique_ids(hulls, str(path))
+    if repair:
+        hulls = [repair_hull(h, str(path)) for h in hulls]
+    for h in hulls:
+        check_hull_consistency(h, str(path))
     meta = {k: v for k, v in doc.items() if k != "hulls"}
     return hulls, meta
+
+
+# ---------------------------------------------------------------- consistency
+# Checked on every load (issue 16): a hull whose planes disagree with its vertices
+# makes `Hull.contains` and the distance engines (which use the vertices) disagree.
+
+#: Distance within which a vertex counts as on a plane, metres. Files round
+#: coordinates to 1e-9 m, so a consistent hull is ~1e-9 m off at worst; 1e-6 m is far
+#: below sensor precision and far above that rounding.
+CONSISTENCY_TOL_M = 1e-6
+
+
+def check_unique_ids(hulls: list[Hull], where: str) -> None:
+    """DataError naming the first repeated hull id (URDF/MJCF consumers need unique
+    names: PyBullet silently drops one of two equal links, MuJoCo refuses the file)."""
+    seen: set[str] = set()
+    for h in hulls:
+        if h.id in seen:
+            raise DataError(f"{where}: hull id {h.id!r} appears more than once")
+        seen.add(h.id)
+
+
+def hull_inconsistency(h: Hull, tol_m: float = CONSISTENCY_TOL_M) -> str | None:
+    """The first way the H-representation of `h` disagrees with its vertices, or None.
+
+    Rules: unit plane normals; every vertex on or inside every plane (within tol_m);
+    every plane touching the hull (some vertex within tol_m); every facet of the
+    vertices' own convex hull bounding the planes' region too (within tol_m at the
+    hull's size along its normal); every vertex a hull vertex (or on the boundary
+    within tol_m); every non-degenerate face oriented outward."""
+    v, p = h.vertices, h.planes
+    norms = np.linalg.norm(p[:, :3], axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
+    if len(bad):
+        return f"plane {int(bad[0])} has a normal of length {norms[bad[0]]:.6g}, not 1"
+    val = v @ p[:, :3].T + p[:, 3]  # (k, q) signed distances of vertices to planes
+    i, k = np.unravel_index(int(np.argmax(val)), val.shape)
+    if val[i, k] > tol_m:
+        return f"vertex {i} lies {val[i, k]:.3g} m outside plane {k}"
+    gap = val.max(axis=0)
+    if gap.min() < -tol_m:
+        k = int(np.argmin(gap))
+        return f"plane {k} is {-gap[k]:.3g} m away from every vertex (not touching)"
+    try:
+        ch = ConvexHull(v)
+    except (QhullError, ValueError):
+        return "vertices span no volume (flat or collinear)"
+    # Each facet of the vertices' hull must bound the planes' region too: probe the
+    # point at distance L (the hull's size) along the facet's normal from its centroid;
+    # the facet's plane gives exactly L there and no other plane can, so a plane set
+    # missing it falls short (by L (1 - cos angle) for the nearest remaining normal).
+    size = max(float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))), tol_m)
+    cen = v[ch.simplices].mean(axis=1)
+    probe = cen + size * ch.equations[:, :3]
+    reach = (probe @ p[:, :3].T + p[:, 3]).max(axis=1)
+    short = np.flatnonzero(reach < size - tol_m)
+    if len(short):
+        n = np.round(ch.equations[short[0], :3], 6).tolist()
+        return (
+            f"the planes do not bound the hull along {n} (a facet plane of the "
+            "vertices' hull is missing)"
+        )
+    interior = np.setdiff1d(np.arange(len(v)), ch.vertices)
+    if len(interior):
+        depth = val[interior].max(axis=1)
+        if depth.min() < -tol_m:
+            j = int(interior[int(np.argmin(depth))])
+            return f"vertex {j} is not a hull vertex ({-depth.min():.3g} m inside)"
+    if h.faces.size:
+        a, b, c = (v[h.faces[:, j]] for j in range(3))
+        n = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(n, axis=1)
+        ok = area2 > 1e-18
+        side = np.einsum("ij,ij->i", n[ok], a[ok] - v.mean(axis=0)) / area2[ok]
+        if len(side) and side.min() < -tol_m:
+            f = int(np.flatnonzero(ok)[int(np.argmin(side))])
+            return f"face {f} is oriented inward (its normal points into the hull)"
+    return None
+
+
+def check_hull_consistency(h: Hull, where: str) -> None:
+    """DataError "FILE: hull ID: problem (rebuild with kinect2hull export --repair)"."""
+    why = hull_inconsistency(h)
+    if why is not None:
+        raise DataError(
+            f"{where}: hull {h.id}: {why}; rebuild planes and faces from the vertices "
+            "with 'kinect2hull export HULLS --repair'"
+        )
+
+
+def repair_hull(h: Hull, where: str = "hull") -> Hull:
+    """`h` with faces, planes, volume and centroid rebuilt from its vertices (interior
+    vertices dropped); id, object, n_points and meta kept."""
+    from ..hulls import hull_from_points
+
+    try:
+        return hull_from_points(h.vertices, h.id, h.object, h.n_points, h.meta)
+    except DataError as exc:
+        raise DataError(f"{where}: cannot repair: {exc}") from None

@@ -2,8 +2,9 @@
 
 - `.npy`: an (n, 3) float array (no pickles).
 - `.csv` / `.txt`: one point per line, "x,y,z" (commas and/or whitespace separate);
-  blank lines and lines starting with '#' are ignored; a first line that is not
-  numeric (a header such as "x,y,z") is skipped.
+  blank lines and lines starting with '#' are ignored; a first line without any
+  numeric token (a header such as "x,y,z") is skipped; NaN/inf are errors naming the
+  line.
 - `.ply`: the vertices of a point cloud (read by `exchange.clouds.read_cloud`).
 
 Coordinates are metres in the hulls' frame ("world").
@@ -21,6 +22,14 @@ from ..validate import check_points
 SUFFIXES = (".npy", ".csv", ".txt", ".ply")
 
 
+def _is_number(tok: str) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True
+
+
 def _read_text(path: Path) -> np.ndarray:
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
@@ -36,7 +45,8 @@ def _read_text(path: Path) -> np.ndarray:
         try:
             vals = [float(p) for p in parts]
         except ValueError:
-            if not rows and not header_seen:  # a header line such as "x,y,z"
+            if not rows and not header_seen and not any(map(_is_number, parts)):
+                # a header line such as "x,y,z" (no numeric token: "1,2,x" is a typo)
                 header_seen = True
                 continue
             raise DataError(
@@ -44,6 +54,8 @@ def _read_text(path: Path) -> np.ndarray:
             ) from None
         if len(vals) != 3:
             raise DataError(f"{path}:{number}: expected 3 numbers, got {len(vals)}")
+        if not all(np.isfinite(vals)):
+            raise DataError(f"{path}:{number}: holds NaN or inf ({line!r})")
         rows.append(vals)
     return np.array(rows, dtype=np.float64).reshape(-1, 3)
 
@@ -57,8 +69,10 @@ def read_points(path: str | Path) -> np.ndarray:
     if suffix == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError) as exc:
             raise DataError(f"{path}: not a readable .npy array ({exc})") from None
+        if arr.dtype.kind not in "iuf":
+            raise DataError(f"{path}: expected a numeric array, got dtype {arr.dtype}")
     elif suffix in (".csv", ".txt"):
         arr = _read_text(path)
     elif suffix == ".ply":
