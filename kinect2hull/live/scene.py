@@ -147,12 +147,12 @@ class LiveScene:
     def __init__(
         self,
         cfg: LiveSceneConfig = LiveSceneConfig(),
-        synth_cfg: SynthConfig = SynthConfig(),
+        synth_cfg: SynthConfig | None = None,
         robot: Any = None,
         robot_name: str = "jaco",
     ) -> None:
         self.cfg = cfg
-        self.camera = camera_for(synth_cfg)
+        self.camera = camera_for(synth_cfg or SynthConfig())
         self.scene = tabletop_scene()
         self.robot = robot  # RobotInView or None (no arm in view)
         names = [o.name for o in self.scene.objects]
