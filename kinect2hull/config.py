@@ -84,8 +84,24 @@ class FilterConfig:
     """Allowed tilt of the support from `support_up`."""
     plane_min_points: int = 200
     """A plane with fewer inliers is not a support surface."""
+    upright_max_tilt_deg: float = 40.0
+    """Without a pose or support_up: the support's normal is within this of the image's
+    up (camera -y); images are upright within ~35 deg, plus fit noise."""
+    structure_planes: bool = True
+    """Also detect walls, other floors/table tops and large planar structures; they are
+    removed from the objects and written to hulls.json as planar obstacles."""
+    structure_min_area_m2: float = 0.3
+    """A connected planar patch of at least this area is a structure, not an object."""
+    max_planes: int = 8
+    """At most this many planes (support included) per frame."""
     cluster_tolerance_m: float = 0.02
-    """Points closer than this belong to the same object (4 voxels)."""
+    """Points closer than this belong to the same object (4 voxels); with
+    cluster_depth_adaptive the floor of a tolerance that grows with depth."""
+    cluster_depth_adaptive: bool = True
+    """Organised clouds: per pixel pair the tolerance is max(cluster_tolerance_m,
+    cluster_k_sigma sigma_z(z) + q(z) + 2 neighbour spacings) at the farther depth."""
+    cluster_k_sigma: float = 3.0
+    """Axial-noise multiple of the depth-adaptive cluster tolerance."""
     cluster_min_points: int = 100
     """Smaller clusters (full-resolution points) are speckle or flying-pixel debris, not
     objects; 100 points is a 3 cm patch at 1.3 m."""
@@ -106,8 +122,10 @@ class FilterConfig:
             raise ConfigError(
                 "filter workspace_min_m/workspace_max_m: give both corners or neither"
             )
-        if lo is not None and hi is not None and not all(
-            a < b for a, b in zip(lo, hi, strict=True)
+        if (
+            lo is not None
+            and hi is not None
+            and not all(a < b for a, b in zip(lo, hi, strict=True))
         ):
             raise ConfigError(
                 f"filter workspace_min_m: must be < workspace_max_m on every axis, got "
@@ -142,7 +160,11 @@ _FILTER_RANGES = {
     "plane_iterations": GE1,
     "plane_max_tilt_deg": Range(0.0, 90.0),
     "plane_min_points": Range(3.0),
+    "upright_max_tilt_deg": Range(0.0, 90.0),
+    "structure_min_area_m2": GT0,
+    "max_planes": GE1,
     "cluster_tolerance_m": GT0,
+    "cluster_k_sigma": GE0,
     "cluster_min_points": GE1,
     "cluster_max_points": GE1,
     "max_objects": GE0,

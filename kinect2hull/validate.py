@@ -101,6 +101,9 @@ def parse_floats(text: str, n: int | None, name: str) -> tuple[float, ...]:
         )
     if not all(np.isfinite(vals)):
         raise ConfigError(f"{name}: values must be finite, got {text!r}")
+    if any(abs(v) > MAX_ABS_COORD_M for v in vals):
+        lim = f"{MAX_ABS_COORD_M:g}"
+        raise ConfigError(f"{name}: values must be within +-{lim}, got {text!r}")
     return vals
 
 
@@ -138,7 +141,6 @@ def check_known_keys(mapping: dict, valid: Any, where: str) -> None:
         raise ConfigError(
             f"{where}: unknown key(s) {hints}; valid keys: {', '.join(valid)}"
         )
-
 
 
 @dataclass(frozen=True)
@@ -224,15 +226,11 @@ def check_value(value: Any, tp: Any, name: str) -> Any:
                 raise ConfigError(
                     f"{name}: must hold {len(inner)} values, got {len(items)}"
                 )
-        return tuple(
-            check_value(x, t, name) for x, t in zip(items, inner, strict=True)
-        )
+        return tuple(check_value(x, t, name) for x, t in zip(items, inner, strict=True))
     return value
 
 
-def check_fields(
-    cfg: Any, prefix: str, ranges: dict[str, Range] | None = None
-) -> None:
+def check_fields(cfg: Any, prefix: str, ranges: dict[str, Range] | None = None) -> None:
     """Type-check (and coerce in place) every field of the frozen dataclass `cfg` by its
     annotation, then check `ranges` (tuple fields: every element). Call it first in
     `__post_init__`; ConfigError "prefix field: problem, got value"."""

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ..hulls import Hull, dedup_planes
-from ..validate import check_choice, check_points
+from ..hulls import Hull
+from ..validate import check_choice, check_coordinates, check_points
 from . import _kernels
 from .contact import BACKENDS, MAX_ITERATIONS, STATUS_SKIPPED
 
@@ -40,14 +40,21 @@ class QueryConfig:
 
 
 def _facet_planes(vertices: np.ndarray) -> np.ndarray:
-    """(q, 4) deduplicated facet planes of the hull of `vertices`; (0, 4) if flat."""
+    """(q, 4) facet planes of the hull of `vertices`; (0, 4) if flat.
+
+    Only exact repeats are merged (Qhull gives every triangle of a merged facet the
+    same equation). Rounding before merging (as `hulls.dedup_planes` does) is wrong
+    here: on a hull a few nanometres to micrometres thick the facets that bound it
+    sideways differ from its top plane by less than the rounding step, and merging
+    them made the point-inside test accept points far away (issue 16)."""
     if len(vertices) < 4:
         return np.zeros((0, 4))
     try:
         eq = ConvexHull(vertices).equations
     except (QhullError, ValueError):
         return np.zeros((0, 4))
-    return np.ascontiguousarray(dedup_planes(eq))
+    _, first = np.unique(eq, axis=0, return_index=True)
+    return np.ascontiguousarray(eq[np.sort(first)])
 
 
 @dataclass(frozen=True)
@@ -123,15 +130,18 @@ class HullSet:
         return cls.from_vertices([h.vertices for h in hulls], [h.id for h in hulls])
 
     def fcl_objects(self) -> list[Any]:
-        """FCL convex objects of the hulls, built once and cached."""
+        """FCL convex objects of the hulls (None for a hull that spans no volume),
+        built once and cached."""
         if "fcl" not in self._cache:
-            from .fcl_backend import _require_fcl, convex_geometry
+            from .fcl_backend import _require_fcl, convex_geometry, spans_volume
 
             fcl = _require_fcl()
             self._cache["fcl"] = [
                 fcl.CollisionObject(
                     convex_geometry(self.hull_vertices(j)), fcl.Transform()
                 )
+                if spans_volume(self.hull_vertices(j))
+                else None  # flat or < 4 points: the own engine answers (exact)
                 for j in range(len(self))
             ]
         return self._cache["fcl"]
@@ -219,7 +229,18 @@ def _check_primitives(
         raise ValueError("capsules/points/radii: hold NaN or inf")
     if (radii < 0).any():
         raise ValueError(f"radii: must be >= 0, got min {radii.min()}")
+    _check_extent(prims, radii, None, None)
     return prims, radii, k, m
+
+
+def _check_extent(a: Any, ra: Any, b: Any, rb: Any) -> None:
+    """Refuse coordinates or radii beyond validate.MAX_ABS_COORD_M (their squares
+    overflow float64 near 1e154, and the engines' results are then meaningless)."""
+    named = ((a, "capsules/points"), (ra, "radii"), (b, "points"), (rb, "radii"))
+    for arr, name in named:
+        if arr is not None:
+            with np.errstate(invalid="ignore"):
+                check_coordinates(np.nan_to_num(np.asarray(arr)), name, ValueError)
 
 
 def lower_bounds(hullset: HullSet, prims: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -274,6 +295,7 @@ def query(
         pts = np.zeros((0, 3)) if points is None else _as_f64(points, (3,), "points")
         crad = _radii(capsule_radii, len(caps), "capsule_radii")
         prad = _radii(point_radii, len(pts), "point_radii")
+        _check_extent(caps, crad, pts, prad)
         ok, dist, pr, ph, nrm, status, nearest, nearest_d = _kernels.query_all(
             hullset.vertices, hullset.offsets, hullset.planes, hullset.plane_offsets,
             hullset.centers, hullset.radii, hullset.lo, hullset.hi,
@@ -309,7 +331,9 @@ def query(
 
 
 def _query_fcl(hullset, prims, radii, act, dist, pr, ph, nrm, status) -> None:
+    from .contact import signed_distance
     from .fcl_backend import _request, core_pair_distance, segment_object
+    from .shapes import Capsule, Polytope
 
     hulls = hullset.fcl_objects()
     request = _request()
@@ -317,9 +341,18 @@ def _query_fcl(hullset, prims, radii, act, dist, pr, ph, nrm, status) -> None:
     for p in np.flatnonzero(todo.any(axis=1)):
         obj = segment_object(prims[p, 0], prims[p, 1])
         for h in np.flatnonzero(todo[p]):
-            d, pa, pb, n = core_pair_distance(
-                obj, float(radii[p]), hulls[h], 0.0, request
-            )
+            if hulls[h] is not None:
+                d, pa, pb, n = core_pair_distance(
+                    obj, float(radii[p]), hulls[h], 0.0, request
+                )
+            if hulls[h] is None or not np.all(np.isfinite(n)):
+                # FCL cannot represent a flat hull, and gives no direction when the
+                # cores touch exactly: the own engine answers these pairs (exact)
+                c = signed_distance(
+                    Capsule(prims[p, 0], prims[p, 1], float(radii[p])),
+                    Polytope(hullset.hull_vertices(h)),
+                )
+                d, pa, pb, n = c.distance, c.point_a, c.point_b, c.normal
             if d > act:
                 continue  # reported iff within activation, as in the compiled path
             dist[p, h] = d

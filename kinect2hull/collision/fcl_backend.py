@@ -88,8 +88,28 @@ def segment_object(p0: np.ndarray, p1: np.ndarray) -> Any:
     return fcl.CollisionObject(fcl.Capsule(0.0, length), fcl.Transform(rot, mid))
 
 
+def spans_volume(vertices: np.ndarray) -> bool:
+    """True when (n, 3) vertices have a convex hull with volume (Qhull, no joggle).
+
+    FCL's Convex gives wrong distances on flat sets (its support walk on a flat
+    polygon stops at a vertex instead of an edge: 2.136 instead of 2.121 m in the
+    test), and Qhull refuses fewer than 4 points, so pairs with such a polytope are
+    computed by the own engine (exact on them) instead."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    v = np.asarray(vertices, dtype=np.float64)
+    if len(v) < 4:
+        return False
+    try:
+        ConvexHull(v)
+    except (QhullError, ValueError):
+        return False
+    return True
+
+
 def core_object(shape: Shape) -> tuple[Any, float]:
-    """(fcl.CollisionObject of the shape's core, the shape's radius)."""
+    """(fcl.CollisionObject of the shape's core, the shape's radius); the object is
+    None for a polytope that spans no volume (see `spans_volume`)."""
     fcl = _require_fcl()
     check_shape(shape)
     if isinstance(shape, (Sphere, Point)):
@@ -105,6 +125,8 @@ def core_object(shape: Shape) -> tuple[Any, float]:
             geom, fcl.Transform(t[:3, :3].copy(), t[:3, 3].copy())
         ), 0.0
     elif isinstance(shape, Polytope):
+        if not spans_volume(shape.vertices):
+            return None, 0.0
         return fcl.CollisionObject(convex_geometry(shape.vertices), fcl.Transform()), 0.0
     else:  # pragma: no cover - check_shape refused it
         raise ValueError(f"fcl backend: unsupported shape {type(shape).__name__}")
@@ -141,11 +163,24 @@ def core_pair_distance(
 def fcl_distance(a: Shape, b: Shape) -> Contact:
     """Signed distance of `a` and `b` computed by python-fcl; see `contact.Contact`.
 
-    The normal is NaN when FCL reports exact touching of the cores (it gives no
-    direction then).
+    Two cases FCL cannot answer go to the own engine (exact on them), so both
+    backends accept the same shapes and always give a finite normal: a polytope that
+    spans no volume (fewer than 4 points, flat or collinear), and cores that touch or
+    cross exactly (FCL then returns equal witness points and no direction, e.g. two
+    capsules whose axes cross).
     """
     obj_a, ra = core_object(a)
     obj_b, rb = core_object(b)
+    if obj_a is None or obj_b is None:
+        return _own_distance(a, b)
     d, pa, pb, n = core_pair_distance(obj_a, ra, obj_b, rb)
+    if not np.all(np.isfinite(n)):
+        return _own_distance(a, b)
     status = 0 if d + ra + rb >= 0 else 1
     return Contact(d, pa, pb, n, status, 0)
+
+
+def _own_distance(a: Shape, b: Shape) -> Contact:
+    from .gjk import gjk_distance
+
+    return gjk_distance(a, b)

@@ -100,8 +100,10 @@ def camera_from_dict(d: Any, where: str = "camera.json") -> Camera:
         if not v > 0:
             raise ConfigError(f"{where}: field {key!r} must be > 0 px, got {v!r}")
     c2w = d.get("camera_to_world", np.eye(4).tolist())
-    rows_ok = isinstance(c2w, list) and len(c2w) == 4 and all(
-        isinstance(r, list) and len(r) == 4 for r in c2w
+    rows_ok = (
+        isinstance(c2w, list)
+        and len(c2w) == 4
+        and all(isinstance(r, list) and len(r) == 4 for r in c2w)
     )
     if not rows_ok or any(
         isinstance(x, bool) or not isinstance(x, (int, float)) for r in c2w for x in r

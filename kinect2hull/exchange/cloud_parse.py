@@ -90,8 +90,7 @@ def _nonfinite(
         raise _fail(
             path,
             where,
-            f"{what} {i} holds NaN or inf ({val}); {len(rows)} such "
-            f"row(s) in all",
+            f"{what} {i} holds NaN or inf ({val}); {len(rows)} such row(s) in all",
         )
 
 
@@ -240,9 +239,7 @@ _PCD_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("U", 1): "u1", ("U", 2): "u2",
               ("I", 4): "i4", ("I", 8): "i8"}  # fmt: skip
 
 
-def pcd_layout(
-    path: Path, head: dict[str, list[str]]
-) -> tuple[list[str], np.dtype, int]:
+def pcd_layout(path: Path, head: dict[str, list[str]]) -> tuple[list[str], np.dtype, int]:
     """(field names, record dtype with one column per component, POINTS) of a PCD
     header; DataError naming the problem."""
     fields = head["FIELDS"]
