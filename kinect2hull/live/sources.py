@@ -66,25 +66,41 @@ class Frame:
 
 
 class _Pacer:
-    """Sleeps so that frames go out at their timestamps / rate (rate 0: no waiting)."""
+    """Sends frames out at their timestamps / rate (rate 0: no waiting). A frame due
+    more than `late_s` ago when its turn comes is late: the caller drops it (a live
+    camera's driver would have), counted in `dropped_late`."""
 
-    def __init__(self, rate: float) -> None:
+    def __init__(self, rate: float, late_s: float = 0.05) -> None:
         if not (np.isfinite(rate) and rate >= 0):
-            raise ConfigError(f"--rate: must be >= 0 (0: as fast as possible), got {rate}")
+            raise ConfigError(f"--rate: must be >= 0 (0: no waiting), got {rate}")
         self.rate = float(rate)
+        self.late_s = float(late_s)
+        self.dropped_late = 0
         self._t0_wall: float | None = None
         self._t0_stamp = 0.0
+
+    def due(self, stamp_s: float) -> float | None:
+        """Wall time the frame is due (None before the first frame or at rate 0)."""
+        if self._t0_wall is None or self.rate == 0:
+            return None
+        return self._t0_wall + (stamp_s - self._t0_stamp) / self.rate
+
+    def is_late(self, stamp_s: float) -> bool:
+        d = self.due(stamp_s)
+        if d is not None and time.time() > d + self.late_s:
+            self.dropped_late += 1
+            return True
+        return False
 
     def wait(self, stamp_s: float) -> float:
         now = time.time()
         if self._t0_wall is None:
             self._t0_wall, self._t0_stamp = now, stamp_s
             return now
-        if self.rate > 0:
-            due = self._t0_wall + (stamp_s - self._t0_stamp) / self.rate
-            if due > now:
-                time.sleep(due - now)
-                now = time.time()
+        d = self.due(stamp_s)
+        if d is not None and d > now:
+            time.sleep(d - now)
+            now = time.time()
         return now
 
 
@@ -176,6 +192,8 @@ class RecordedSource:
                 if self.max_frames is not None and seq >= self.max_frames:
                     return
                 t = stamp + lap * span
+                if self.pacer.is_late(t):
+                    continue
                 depth = read_depth_raw(spec.depth)
                 color = (
                     read_color(spec.color)
@@ -186,6 +204,10 @@ class RecordedSource:
                 wall = self.pacer.wait(t)
                 yield Frame(seq, t, wall, depth, self._camera(spec), color, q)
                 seq += 1
+
+    @property
+    def dropped_late(self) -> int:
+        return self.pacer.dropped_late
 
     def close(self) -> None:
         pass
@@ -246,13 +268,21 @@ class SyntheticSource:
     def __iter__(self) -> Iterator[Frame]:
         if self._frames is not None:
             for f in self._frames:
+                if self.pacer.is_late(f.stamp_s):
+                    continue
                 wall = self.pacer.wait(f.stamp_s)
                 yield replace(f, wall_s=wall)
             return
         rng = np.random.default_rng(self.seed)
         for k in range(self.n_frames):
+            if self.pacer.is_late(k / self.fps):
+                continue
             self.pacer.wait(k / self.fps)
             yield self._render(k, rng)  # wall_s: when the frame is rendered
+
+    @property
+    def dropped_late(self) -> int:
+        return self.pacer.dropped_late
 
     def close(self) -> None:
         pass

@@ -1,0 +1,358 @@
+"""The live pipeline: per-frame stages and how they run (inline or as processes).
+
+Stage 1 `prepare` (read | ingest | filter): depth to metres, range clip, flying
+pixels, the robot self-filter at the frame's joint state, the tracked support plane,
+and the batch filter chain (outliers, clustering, voxels; its own plane and flying
+pixel steps off, since they ran here) -> object point sets.
+Stage 2 `segment`: incremental hulls (`live.incremental`).
+Stage 3 publish: done by the caller's `on_result` (ZeroMQ, recording, statistics).
+
+`run_inline` runs the stages one after the other in this process; `run_processes`
+runs stage 1 and stage 2 in two spawned processes joined by bounded queues, and stage
+3 in the calling process, so that throughput, not one frame's latency, sets the rate.
+A frame that arrives while the next stage is still busy is dropped (live data: the
+newest frame matters) and counted; nothing is dropped silently.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue as queue_mod
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..config import FilterConfig
+from ..errors import DataError
+from ..segment import SegmentConfig
+from .incremental import IncrementalConfig, IncrementalState, update
+from .plane import PlaneState, PlaneTrackConfig, above_plane_mask, track_plane
+from .selffilter import SelfFilterConfig
+
+log = logging.getLogger("kinect2hull")
+
+PLANE_GRID_STRIDE = 4  # plane tracking samples every 4th pixel: ~19k points at VGA
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """Everything the live stages need (each part is the stage's own config)."""
+
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    segment: SegmentConfig = field(default_factory=SegmentConfig)
+    selffilter: SelfFilterConfig = field(default_factory=SelfFilterConfig)
+    plane: PlaneTrackConfig = field(default_factory=PlaneTrackConfig)
+    incremental: IncrementalConfig = field(default_factory=IncrementalConfig)
+    seed: int = 0
+    """Seed of every random step (RANSAC, segmentation per track)."""
+    queue_size: int = 1
+    """Frames waiting between stages; more are dropped (and counted)."""
+    keep_truth: bool = False
+    """Carry synthetic ground truth (hit ids) through the stages (benchmarks)."""
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Output of stage 1 for one frame."""
+
+    seq: int
+    stamp_s: float
+    wall_s: float
+    camera: Any
+    depth_m: np.ndarray  # (h, w) float32, robot and flying pixels removed (table kept)
+    objects: list[tuple[np.ndarray, np.ndarray]]
+    plane: np.ndarray | None
+    robot_mask: np.ndarray | None
+    q: np.ndarray | None
+    timings_ms: dict
+    counts: dict
+    truth: dict | None = None
+
+
+@dataclass(frozen=True)
+class LiveResult:
+    """Output of stage 2 for one frame: the hull set to publish."""
+
+    seq: int
+    stamp_s: float
+    wall_s: float
+    hulls: list
+    plane: np.ndarray | None
+    q: np.ndarray | None
+    timings_ms: dict
+    counts: dict
+    truth: dict | None = None
+
+
+@dataclass
+class PrepareState:
+    plane: PlaneState = field(default_factory=PlaneState)
+
+
+def prepare(
+    frame, robot, state: PrepareState, cfg: LiveConfig
+) -> tuple[Prepared, PrepareState]:
+    """Stage 1 on one Frame (see the module doc). `robot`: RobotInView or None."""
+    from ..filters import filter_cloud, flying_pixel_mask, range_mask
+    from ..ingest import Cloud, depth_to_m, world_rays
+    from .selffilter import self_filter_mask
+
+    t0 = time.perf_counter()
+    tm: dict[str, float] = {}
+    cam = frame.camera
+    fcfg = cfg.filter
+    z = depth_to_m(frame.depth_raw, cam)
+    good = range_mask(z, fcfg.min_depth_m, fcfg.max_depth_m)
+    if fcfg.flying_pixels:
+        good &= ~flying_pixel_mask(
+            np.where(good, z, 0.0),
+            cam.fx,
+            k_sigma=fcfg.flying_k_sigma,
+            radius_px=fcfg.flying_radius_px,
+            max_slope_deg=fcfg.flying_max_slope_deg,
+            dilate_px=fcfg.flying_dilate_px,
+        )
+    t1 = time.perf_counter()
+    tm["ingest_ms"] = 1e3 * (t1 - t0)
+    robot_mask = None
+    if robot is not None:
+        if frame.q is None:
+            raise DataError(
+                f"frame {frame.seq}: the robot self-filter needs the joint state "
+                "(give --q, or a joint_states.csv beside the recording)"
+            )
+        segs, rad = robot.capsules_world(frame.q)
+        robot_mask = self_filter_mask(z, cam, segs, rad, cfg.selffilter)
+        good &= ~robot_mask
+    t2 = time.perf_counter()
+    tm["self_filter_ms"] = 1e3 * (t2 - t1)
+    zs = np.where(good, z, 0.0)
+    rays = world_rays(cam)
+    flat = zs.reshape(-1)
+    h, w = zs.shape
+    s = PLANE_GRID_STRIDE
+    gpix = (np.arange(0, h, s)[:, None] * w + np.arange(0, w, s)[None, :]).reshape(-1)
+    gpix = gpix[flat[gpix] > 0]
+    plane = None
+    refit = False
+    pstate = state.plane
+    if fcfg.support_plane and len(gpix):
+        gp = np.take(rays, gpix, axis=0) * flat[gpix, None] + cam.center_world
+        rng = np.random.default_rng([cfg.seed, frame.seq])
+        plane, pstate, refit = track_plane(
+            gp, state.plane, fcfg, cfg.plane, rng, cam.center_world
+        )
+    pix = np.flatnonzero(flat > 0)
+    pts = np.take(rays, pix, axis=0)
+    pts *= flat[pix, None]
+    pts += cam.center_world
+    keep = above_plane_mask(pts, plane, fcfg)
+    pts, pix = pts[keep], pix[keep]
+    t3 = time.perf_counter()
+    tm["plane_ms"] = 1e3 * (t3 - t2)
+    objects: list[tuple[np.ndarray, np.ndarray]] = []
+    if len(pix):
+        zo = np.zeros(h * w)
+        zo[pix] = flat[pix]
+        cloud = Cloud(pts, pix.astype(np.int64), None, zo.reshape(h, w), cam)
+        fc = replace(fcfg, flying_pixels=False, support_plane=False)
+        try:
+            res = filter_cloud(cloud, fc, np.random.default_rng([cfg.seed, frame.seq]))
+            objects = [(pts[o], pix[o].astype(np.int64)) for o in res.objects]
+        except DataError:  # nothing above the table: an empty hull set
+            objects = []
+    tm["filter_ms"] = 1e3 * (time.perf_counter() - t3)
+    counts = {
+        "robot_pixels": 0 if robot_mask is None else int(np.count_nonzero(robot_mask)),
+        "plane_refit": bool(refit),
+        "plane_fits": pstate.fits,
+        "objects": len(objects),
+    }
+    truth = frame.truth if cfg.keep_truth else None
+    prep = Prepared(
+        frame.seq, frame.stamp_s, frame.wall_s, cam, zs.astype(np.float32), objects,
+        plane, robot_mask, frame.q, tm, counts, truth,
+    )  # fmt: skip
+    return prep, PrepareState(pstate)
+
+
+def segment(
+    prep: Prepared, state: IncrementalState, cfg: LiveConfig
+) -> tuple[LiveResult, IncrementalState]:
+    """Stage 2: incremental hulls for one prepared frame."""
+    t0 = time.perf_counter()
+    fh, state = update(
+        state,
+        prep.objects,
+        prep.camera,
+        prep.depth_m.astype(np.float64),
+        prep.plane,
+        prep.robot_mask,
+        cfg.segment,
+        cfg.incremental,
+        cfg.seed,
+    )
+    tm = dict(prep.timings_ms)
+    tm["segment_ms"] = 1e3 * (time.perf_counter() - t0)
+    counts = {**prep.counts, **fh.counts, "hulls": len(fh.hulls)}
+    res = LiveResult(
+        prep.seq, prep.stamp_s, prep.wall_s, fh.hulls, prep.plane, prep.q, tm, counts,
+        prep.truth,
+    )  # fmt: skip
+    return res, state
+
+
+# --------------------------------------------------------------------------- running
+@dataclass
+class RunStats:
+    """What happened to the frames: every frame is published or counted as dropped."""
+
+    frames_in: int = 0
+    published: int = 0
+    dropped_segment_busy: int = 0
+    dropped_late: int = 0
+    errors: list = field(default_factory=list)
+
+    @property
+    def dropped(self) -> int:
+        return self.dropped_segment_busy + self.dropped_late
+
+
+def run_inline(
+    source, robot, cfg: LiveConfig, on_result: Callable[[LiveResult], None]
+) -> RunStats:
+    """All stages in this process, frame after frame (tests, single core)."""
+    stats = RunStats()
+    ps, ss = PrepareState(), IncrementalState()
+    for frame in source:
+        stats.frames_in += 1
+        prep, ps = prepare(frame, robot, ps, cfg)
+        res, ss = segment(prep, ss, cfg)
+        on_result(res)
+        stats.published += 1
+    stats.dropped_late = int(getattr(source, "dropped_late", 0))
+    return stats
+
+
+_STOP = "stop"
+
+
+def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    n_in = dropped = 0
+    err = None
+    try:
+        source = make_source()
+        robot = make_robot() if make_robot is not None else None
+        ready.wait(120.0)  # the segment stage has started (imports done)
+        ps = PrepareState()
+        for frame in source:
+            if stop.is_set():
+                break
+            n_in += 1
+            prep, ps = prepare(frame, robot, ps, cfg)
+            try:
+                q_out.put_nowait(prep)
+            except queue_mod.Full:
+                dropped += 1
+        late = int(getattr(source, "dropped_late", 0))
+    except Exception as exc:  # reported to the parent as one line
+        err, late = f"stage 1: {type(exc).__name__}: {exc}", 0
+    report.put({"frames_in": n_in, "dropped_segment_busy": dropped, "dropped_late": late,
+                "error": err})  # fmt: skip
+    q_out.put(_STOP)
+
+
+def _stage2(cfg, q_in, q_out, ready, report) -> None:
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    err = None
+    try:
+        from .. import segment as _warm  # noqa: F401  (imports before the clock starts)
+
+        ready.set()
+        ss = IncrementalState()
+        while True:
+            item = q_in.get()
+            if isinstance(item, str) and item == _STOP:
+                break
+            res, ss = segment(item, ss, cfg)
+            q_out.put(res)
+    except Exception as exc:
+        err = f"stage 2: {type(exc).__name__}: {exc}"
+        ready.set()
+    report.put({"error": err})
+    q_out.put(_STOP)
+
+
+def run_processes(
+    make_source: Callable,
+    make_robot: Callable | None,
+    cfg: LiveConfig,
+    on_result: Callable[[LiveResult], None],
+    timeout_s: float = 3600.0,
+) -> RunStats:
+    """Stage 1 and stage 2 in two spawned processes, stage 3 (`on_result`) here.
+
+    make_source, make_robot : picklable callables (module-level functions or
+    functools.partial of them) building the source and the RobotInView in the child.
+    """
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    q1 = ctx.Queue(maxsize=max(int(cfg.queue_size), 1))
+    q2 = ctx.Queue(maxsize=64)
+    report = ctx.Queue()
+    ready, stop = ctx.Event(), ctx.Event()
+    p1 = ctx.Process(
+        target=_stage1, args=(make_source, make_robot, cfg, q1, ready, stop, report),
+        name="k2h-read-filter", daemon=True,
+    )  # fmt: skip
+    p2 = ctx.Process(
+        target=_stage2, args=(cfg, q1, q2, ready, report), name="k2h-segment",
+        daemon=True,
+    )  # fmt: skip
+    stats = RunStats()
+    p2.start()
+    p1.start()
+    deadline = time.monotonic() + timeout_s
+    try:
+        while time.monotonic() < deadline:
+            try:
+                item = q2.get(timeout=1.0)
+            except queue_mod.Empty:
+                if not p2.is_alive() and q2.empty():
+                    break
+                continue
+            if isinstance(item, str) and item == _STOP:
+                break
+            on_result(item)
+            stats.published += 1
+        else:
+            stats.errors.append(
+                f"live pipeline: stopped after the {timeout_s:.0f} s limit"
+            )
+    finally:
+        stop.set()
+        for p in (p1, p2):
+            p.join(timeout=10.0)
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=5.0)
+    while True:
+        try:
+            r = report.get(timeout=0.5)
+        except queue_mod.Empty:
+            break
+        if r.get("error"):
+            stats.errors.append(r["error"])
+        stats.frames_in += r.get("frames_in", 0)
+        stats.dropped_segment_busy += r.get("dropped_segment_busy", 0)
+        stats.dropped_late += r.get("dropped_late", 0)
+    return stats
