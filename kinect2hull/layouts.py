@@ -65,7 +65,7 @@ class LayoutConfig:
     """... and at most this far (JACO's reach)."""
     bearing_max_deg: float = 55.0
     """Layout centre within this angle of the base's +x axis."""
-    cluster_radius_m: float = 0.25
+    cluster_radius_m: float = 0.18
     """Object centres within this distance of the layout centre."""
     gap_m: float = 0.01
     """Smallest horizontal gap between the footprints of different objects."""

@@ -40,7 +40,8 @@ SEEDS = range(12)
 
 
 def _camera(layout, cfg: SynthConfig = SMALL) -> Camera:
-    c2w = look_at(np.array(layout.eye_m), np.array(layout.target_m), np.array([0, 0, 1.0]))
+    up = np.array([0.0, 0.0, 1.0])
+    c2w = look_at(np.array(layout.eye_m), np.array(layout.target_m), up)
     w, h = cfg.width, cfg.height
     return Camera(w, h, cfg.fx, cfg.fy, (w - 1) / 2, (h - 1) / 2, 1000.0, 4.0, c2w)
 
@@ -302,3 +303,15 @@ def test_run_synth_random_is_byte_identical_for_the_same_seed(tmp_path):
     doc = json.loads((outs[0] / "frame_000" / "scene.json").read_text())
     cam = json.loads((outs[0] / "frame_000" / "camera.json").read_text())
     assert doc["layout"] == "random" and cam is not None
+
+
+def test_true_depth_equals_the_noise_free_render():
+    lay = named_layout("l-endon")
+    cfg = dataclasses.replace(SMALL, eye_m=lay.eye_m, target_m=lay.target_m, noise=False)
+    r = render(lay.scene, cfg, np.random.default_rng(0))
+    d = true_depth(scene_surfaces(lay.scene)[0], r.camera)
+    z = r.depth_raw / cfg.depth_scale
+    both = (z > 0) & (d > 0)
+    assert both.mean() > 0.5
+    assert np.array_equal(z > 0, (d >= 0.4) & (d <= 4.0))  # same hits, Kinect range
+    assert np.abs(z[both] - d[both]).max() <= 0.5e-3 + 1e-6  # mm rounding only

@@ -21,9 +21,10 @@ parts share a face; the parts side by side where they touch along a line or at a
 point). A part boundary's "plane" separates the parts (part i on the side
 a x + b y + c z + d <= 0, part j on >= 0) and "polygon" is the true contact set on it
 (a polygon, a segment of 2 points, or 1 point). Only a list under "parts" is a parts
-list: a bottle's "parts" is (as before) its dict of z ranges {"body": [z0, z1], ...}. "table", "floor" and "structures"
-(walls, panels) are the non-object surfaces the camera can see: with the objects'
-parts they give the exact depth (`read_scene_surfaces` + `synth.true_depth`).
+list: a bottle's "parts" is (as before) its dict of z ranges {"body": [z0, z1], ...}.
+"table", "floor" and "structures" (walls, panels) are the non-object surfaces the
+camera can see: with the objects' parts they give the exact depth
+(`read_scene_surfaces` + `synth.true_depth`).
 Files written before "volume_m3", "parts", "floor" and "structures" existed still
 read (those fields are then absent / empty).
 """
