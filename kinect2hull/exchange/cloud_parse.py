@@ -44,7 +44,12 @@ def _parse_float(tok: str, path: Path, line: int, what: str) -> float:
 
 
 def _ascii_rows(
-    path: Path, lines: list[bytes], first_line: int, n_rows: int, n_cols: int, what: str
+    path: Path,
+    lines: list[bytes],
+    numbers: list[int],
+    n_rows: int,
+    n_cols: int,
+    what: str,
 ) -> np.ndarray:
     """(n_rows, n_cols) float64 of ASCII rows; DataError naming the line otherwise.
 
@@ -53,7 +58,7 @@ def _ascii_rows(
     if len(lines) < n_rows:
         raise _fail(
             path,
-            first_line + len(lines),
+            (numbers[-1] + 1) if numbers else None,
             f"file ends after {len(lines)} of {n_rows} {what} rows (truncated)",
         )
     rows = lines[:n_rows]
@@ -68,16 +73,16 @@ def _ascii_rows(
         if len(toks) != n_cols:
             raise _fail(
                 path,
-                first_line + i,
+                numbers[i],
                 f"{what} row {i} has {len(toks)} values, the header declares {n_cols}",
             )
         for tok in toks:
-            _parse_float(tok, path, first_line + i, f"{what} row {i}")
+            _parse_float(tok, path, numbers[i], f"{what} row {i}")
     raise _fail(path, None, f"could not parse the {what} rows")  # pragma: no cover
 
 
 def _nonfinite(
-    path: Path, xyz: np.ndarray, first_line: int | None, what: str, allow_nan: bool
+    path: Path, xyz: np.ndarray, numbers: list[int] | None, what: str, allow_nan: bool
 ) -> None:
     bad = ~np.isfinite(xyz)
     if allow_nan:
@@ -86,12 +91,19 @@ def _nonfinite(
     if len(rows):
         i = int(rows[0])
         val = xyz[i][bad[i]][0]
-        where = first_line + i if first_line is not None else None
+        where = numbers[i] if numbers is not None else None
         raise _fail(
             path,
             where,
             f"{what} {i} holds NaN or inf ({val}); {len(rows)} such row(s) in all",
         )
+
+
+def _body_lines(data: bytes, start: int, n_header: int) -> tuple[list[bytes], list[int]]:
+    """Non-blank lines after the header and their 1-based line numbers in the file."""
+    lines = data[start:].split(b"\n")
+    keep = [i for i, b in enumerate(lines) if b.strip()]
+    return [lines[i] for i in keep], [n_header + 1 + i for i in keep]
 
 
 def _split_header(path: Path, data: bytes, end_token: bytes) -> tuple[list[str], int]:
@@ -162,11 +174,9 @@ def read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise _fail(path, None, "PLY vertex element has list properties (unsupported)")
     n = elements[vi][1]
     if fmt == "ascii":
-        body = data[start:].split(b"\n")
-        body = [b for b in body if b.strip()]
-        first = len(header) + 1
+        body, first = _body_lines(data, start, len(header))
         for _name, count, _p in elements[:vi]:  # skip earlier elements (one row each)
-            body, first = body[count:], first + count
+            body, first = body[count:], first[count:]
         rows = _ascii_rows(path, body, first, n, len(props), "vertex")
         cols = {p[0]: rows[:, k] for k, p in enumerate(props)}
         xyz = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
@@ -271,8 +281,7 @@ def read_pcd_data(
     header, start = _split_header(path, data, b"DATA")
     kind = head["DATA"][0].lower()
     if kind == "ascii":
-        body = [b for b in data[start:].split(b"\n") if b.strip()]
-        first = len(header) + 1
+        body, first = _body_lines(data, start, len(header))
         rows = _ascii_rows(path, body, first, n, len(names), "point")
         cols = {nm: rows[:, k] for k, nm in enumerate(names)}
     else:
