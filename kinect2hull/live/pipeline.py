@@ -206,6 +206,27 @@ def segment(
 
 
 # --------------------------------------------------------------------------- running
+def warm_up(cfg: LiveConfig) -> None:
+    """Run both stages once on a small made-up frame (a table and a box seen from
+    above), so imports, compiled kernels and caches are ready before the first real
+    frame; otherwise the first frames of a stream arrive late and are dropped."""
+    from ..camera import Camera
+    from .sources import Frame
+
+    down = np.diag([1.0, -1.0, -1.0, 1.0])  # looking straight down from 1.2 m
+    down[2, 3] = 1.2
+    cam = Camera(320, 240, 262.5, 262.5, 159.5, 119.5, 1000.0, 4.0, down)
+    z = np.full((240, 320), 1.2)
+    z[100:140, 140:180] = 1.1  # a 17 cm box, 10 cm high, on the table
+    raw = np.round(z * 1000).astype(np.uint16)
+    try:
+        prep, _ = prepare(Frame(0, 0.0, time.time(), raw, cam), None, PrepareState(),
+                          replace(cfg, keep_truth=False))  # fmt: skip
+        segment(prep, IncrementalState(), cfg)
+    except DataError:  # a warm-up that finds nothing still loaded everything
+        pass
+
+
 @dataclass
 class RunStats:
     """What happened to the frames: every frame is published or counted as dropped."""
@@ -227,6 +248,7 @@ def run_inline(
     """All stages in this process, frame after frame (tests, single core)."""
     stats = RunStats()
     ps, ss = PrepareState(), IncrementalState()
+    warm_up(cfg)
     for frame in source:
         stats.frames_in += 1
         prep, ps = prepare(frame, robot, ps, cfg)
@@ -249,6 +271,7 @@ def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
     try:
         source = make_source()
         robot = make_robot() if make_robot is not None else None
+        warm_up(cfg)
         ready.wait(120.0)  # the segment stage has started (imports done)
         ps = PrepareState()
         for frame in source:
@@ -274,8 +297,7 @@ def _stage2(cfg, q_in, q_out, ready, report) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     err = None
     try:
-        from .. import segment as _warm  # noqa: F401  (imports before the clock starts)
-
+        warm_up(cfg)
         ready.set()
         ss = IncrementalState()
         while True:

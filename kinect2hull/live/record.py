@@ -1,0 +1,94 @@
+"""Recording what was published: `OUT/stream.k2hs`, `OUT/frames.csv`, `OUT/hulls.json`.
+
+`stream.k2hs` holds every published message exactly as sent (the parts of
+`kinect2hull.stream`): per message a little-endian u32 part count, then per part a
+u64 byte length and the bytes. `frames.csv` has one row per published frame (seq,
+stamps, latency, hull count, stage timings, reused/segmented counts), `hulls.json` the
+last published set, and `summary.json` (written last, atomically) the run's
+statistics. The stream file is appended frame by frame, so a run stopped at any moment
+keeps every message written before.
+"""
+
+from __future__ import annotations
+
+import csv
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+
+from ..errors import DataError
+from ..exchange.atomic import write_json_atomic
+from ..exchange.hulls_json import write_hulls
+
+STREAM_FILE = "stream.k2hs"
+_COLUMNS = (
+    "seq", "stamp_s", "frame_wall_s", "publish_wall_s", "latency_ms", "hulls",
+    "objects", "reused", "segmented", "occluded_kept", "robot_pixels", "plane_refit",
+    "ingest_ms", "self_filter_ms", "plane_ms", "filter_ms", "segment_ms",
+)  # fmt: skip
+
+
+class Recorder:
+    """Appends published messages and per-frame rows under `out_dir`."""
+
+    def __init__(self, out_dir: str | Path) -> None:
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._stream = open(self.out / STREAM_FILE, "wb")  # noqa: SIM115 (kept open)
+        self._csv_file = open(self.out / "frames.csv", "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._csv = csv.writer(self._csv_file)
+        self._csv.writerow(_COLUMNS)
+        self.last = None
+
+    def add(self, parts: list[bytes], res, publish_wall_s: float) -> None:
+        self._stream.write(struct.pack("<I", len(parts)))
+        for p in parts:
+            b = bytes(p)
+            self._stream.write(struct.pack("<Q", len(b)))
+            self._stream.write(b)
+        c, t = res.counts, res.timings_ms
+        row = [res.seq, f"{res.stamp_s:.6f}", f"{res.wall_s:.6f}",
+               f"{publish_wall_s:.6f}",
+               f"{1e3 * (publish_wall_s - res.wall_s):.3f}", len(res.hulls),
+               c.get("objects", 0), c.get("reused", 0), c.get("segmented", 0),
+               c.get("occluded_kept", 0), c.get("robot_pixels", 0),
+               int(bool(c.get("plane_refit", False)))]  # fmt: skip
+        row += [f"{t.get(k, 0.0):.3f}" for k in _COLUMNS[12:]]
+        self._csv.writerow(row)
+        self.last = res
+
+    def close(self, summary: dict) -> list[Path]:
+        self._stream.close()
+        self._csv_file.close()
+        written = [self.out / STREAM_FILE, self.out / "frames.csv"]
+        if self.last is not None:
+            written.append(write_hulls(self.out / "hulls.json", self.last.hulls,
+                                       method="live", seq=self.last.seq))  # fmt: skip
+        written.append(write_json_atomic(self.out / "summary.json", summary))
+        return written
+
+
+def read_stream(path: str | Path) -> Iterator[list[bytes]]:
+    """The messages (lists of parts) of a `stream.k2hs` file, in order."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise DataError(f"{p}: cannot read ({exc.strerror})") from None
+    off = 0
+    while off < len(data):
+        if off + 4 > len(data):
+            raise DataError(f"{p}: truncated at byte {off}")
+        (n,) = struct.unpack_from("<I", data, off)
+        off += 4
+        parts = []
+        for _ in range(n):
+            if off + 8 > len(data):
+                raise DataError(f"{p}: truncated at byte {off}")
+            (ln,) = struct.unpack_from("<Q", data, off)
+            off += 8
+            if off + ln > len(data):
+                raise DataError(f"{p}: truncated at byte {off}")
+            parts.append(data[off : off + ln])
+            off += ln
+        yield parts
