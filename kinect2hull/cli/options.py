@@ -2,14 +2,20 @@
 
 Each field `voxel_size_m` becomes `--voxel-size-m`, its default is the dataclass's
 (never retyped here) and its help is the field's docstring. Tuple fields take
-comma-separated numbers.
+comma-separated numbers with a metavar naming them (`FX,FY,CX,CY`, `X,Y,Z`); string
+fields with a fixed set of values are `click.Choice`s (`_CHOICES`); int fields take
+integers only; metavars carry the unit of the field's suffix (`M`, `S`, `DEG`, `PX`).
+An option that is not given keeps the config's value; an explicit value (0 included)
+is always applied. Config errors name the option (`--grid-stride`), not the field.
 """
 
 from __future__ import annotations
 
 import ast
 import dataclasses
+import importlib
 import inspect
+import re
 import textwrap
 import types
 import typing
@@ -49,6 +55,43 @@ def _base_type(tp: Any) -> tuple[Any, bool]:
     return tp, False
 
 
+_TUPLE_METAVARS = {"intrinsics": "FX,FY,CX,CY"}
+_UNIT_METAVARS = {"_m": "M", "_m3": "M3", "_s": "S", "_deg": "DEG", "_px": "PX"}
+# (config class, field) -> "module:attribute" holding the field's allowed values
+_CHOICES = {
+    ("SegmentConfig", "method"): "kinect2hull.segment:METHODS",
+    ("SegmentConfig", "completion"): "kinect2hull.completion:COMPLETION_METHODS",
+}
+
+
+def _choices(cls: type, name: str) -> tuple[str, ...] | None:
+    spec = getattr(cls, "CHOICES", {}).get(name) or _CHOICES.get((cls.__name__, name))
+    if spec is None or not isinstance(spec, str):
+        return tuple(spec) if spec else None
+    mod, attr = spec.split(":")
+    try:
+        return tuple(getattr(importlib.import_module(mod), attr))
+    except (ImportError, AttributeError):
+        return None
+
+
+def _tuple_metavar(name: str, n: int | None) -> str:
+    if name in _TUPLE_METAVARS:
+        return _TUPLE_METAVARS[name]
+    if n == 3:
+        return "X,Y,Z"
+    if n is None:
+        return "V1,V2,..."
+    return ",".join(f"V{i + 1}" for i in range(n))
+
+
+def _unit_metavar(name: str, tp: type) -> str:
+    for suffix, mv in sorted(_UNIT_METAVARS.items(), key=lambda kv: -len(kv[0])):
+        if name.endswith(suffix):
+            return mv
+    return "N" if tp is int else "FLOAT" if tp is float else "TEXT"
+
+
 class _Tuple(click.ParamType):
     name = "x,y,..."
 
@@ -60,10 +103,14 @@ class _Tuple(click.ParamType):
             return value
         if str(value).lower() in ("none", ""):
             return None
+        opt = param.opts[0] if param is not None and param.opts else "value"
         try:
-            return parse_floats(value, self.n, f"--{param.name.replace('_', '-')}")
+            return parse_floats(value, self.n, opt)
         except ConfigError as exc:
-            self.fail(str(exc), param, ctx)
+            msg = str(exc)
+            self.fail(
+                msg[len(opt) + 2 :] if msg.startswith(f"{opt}: ") else msg, param, ctx
+            )
 
 
 def config_options(cls: type, skip: tuple[str, ...] = ()):
@@ -90,9 +137,31 @@ def config_options(cls: type, skip: tuple[str, ...] = ()):
             elif typing.get_origin(tp) is tuple:
                 args = typing.get_args(tp)
                 n = None if (len(args) == 2 and args[1] is Ellipsis) else len(args)
-                f = click.option(opt, dest, type=_Tuple(n), default=None, help=help_)(f)
+                f = click.option(
+                    opt,
+                    dest,
+                    type=_Tuple(n),
+                    default=None,
+                    metavar=_tuple_metavar(fld.name, n),
+                    help=help_,
+                )(f)
+            elif tp is str and _choices(cls, fld.name):
+                f = click.option(
+                    opt,
+                    dest,
+                    type=click.Choice(_choices(cls, fld.name)),
+                    default=None,
+                    help=help_,
+                )(f)
             elif tp in (int, float, str):
-                f = click.option(opt, dest, type=tp, default=None, help=help_)(f)
+                f = click.option(
+                    opt,
+                    dest,
+                    type=tp,
+                    default=None,
+                    metavar=_unit_metavar(fld.name, tp),
+                    help=help_,
+                )(f)
             else:
                 continue
         return f
@@ -113,4 +182,24 @@ def config_from_options(cls: type, base: Any, kwargs: dict[str, Any]) -> Any:
     try:
         return dataclasses.replace(base, **changes)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(str(exc)) from None
+        raise ConfigError(_as_option_names(str(exc), changes)) from None
+
+
+def given_options(cls: type, kwargs: dict[str, Any]) -> set[str]:
+    """Fields of `cls` whose option was given on the command line (call before
+    `config_from_options`, which pops them)."""
+    prefix = f"{cls.__name__}__"
+    return {
+        k[len(prefix) :]
+        for k, v in kwargs.items()
+        if k.startswith(prefix) and v is not None
+    }
+
+
+def _as_option_names(msg: str, changes: dict[str, Any]) -> str:
+    """'filter grid_stride: must be >= 1' -> '--grid-stride: must be >= 1' for the
+    fields given as options (the config's wording names the field)."""
+    for name in changes:
+        opt = "--" + name.replace("_", "-")
+        msg = re.sub(rf"^(\w+ )?{re.escape(name)}\b", opt, msg)
+    return msg

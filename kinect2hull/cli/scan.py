@@ -12,11 +12,12 @@ from ..config import FilterConfig, IngestConfig
 from ..errors import ConfigError
 from ..exchange.atomic import output_set
 from ..exchange.mesh_formats import export_hulls
-from ..segment import SegmentConfig
 from ..layouts import LAYOUT_NAMES
+from ..segment import SegmentConfig
 from ..synth import SynthConfig
 from . import emit, main, opts_of, seed_option
-from .options import config_from_options, config_options
+from .bag import bag_options, pop_bag_options
+from .options import config_from_options, config_options, given_options
 
 log = logging.getLogger("kinect2hull")
 
@@ -87,8 +88,10 @@ def synth_cmd(ctx, out: Path, frames: int, layout: str, **kwargs):
     own_camera = any(
         kwargs.get(f"SynthConfig__{k}") is not None for k in ("eye_m", "target_m")
     )
+    given = given_options(SynthConfig, kwargs)
     cfg = config_from_options(SynthConfig, SynthConfig(), kwargs)
-    if frames > 1 and cfg.jitter_pos_m == 0 and cfg.jitter_rot_deg == 0:
+    # sequences jitter the camera by default; an explicit value (0 too) is honoured
+    if frames > 1 and not given & {"jitter_pos_m", "jitter_rot_deg"}:
         cfg = SynthConfig(
             **{**cfg.__dict__, "jitter_pos_m": 0.005, "jitter_rot_deg": 0.5}
         )
@@ -163,6 +166,7 @@ def segment_cmd(ctx, objects, out, preview, require_objects, **kwargs):
     help="Write preview.png (labels on the depth image and a 3-D view).",
 )
 @_require_objects
+@bag_options(with_selector=True)
 @config_options(IngestConfig)
 @config_options(FilterConfig)
 @config_options(SegmentConfig)
@@ -174,8 +178,21 @@ def scan_to_hulls_cmd(
     """Run ingest, filter and segment on one frame: OUT/hulls.json, objects.ply, manifest.
 
     FRAME is a folder holding depth.png|tif|pgm, camera.json and optionally color.png,
-    or a .ply/.pcd cloud (organised PCD keeps its grid).
+    or a .ply/.pcd cloud (organised PCD keeps its grid), or a ROS bag (.bag, .mcap,
+    .db3 or a ROS 2 bag folder) with --topic and --index or --time.
     """
+    bag = pop_bag_options(frame, kwargs)
+    if bag is not None:
+        from ..bag_stage import scan_bag
+
+        s = scan_bag(
+            frame, bag[0], out, _ingest_cfg(kwargs),
+            config_from_options(FilterConfig, FilterConfig(), kwargs),
+            config_from_options(SegmentConfig, SegmentConfig(), kwargs),
+            opts_of(ctx).seed, index=bag[1], time_s=bag[2], preview=preview,
+            require_objects=require_objects,
+        )  # fmt: skip
+        return emit(ctx, s, _scan_text(s))
     inp = pipeline.resolve_frame(frame, depth, color, camera)
     icfg = _ingest_cfg(kwargs)
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
