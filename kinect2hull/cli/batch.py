@@ -12,6 +12,7 @@ from ..config import FilterConfig, IngestConfig
 from ..errors import DataError
 from ..segment import SegmentConfig
 from . import emit, main, opts_of, seed_option
+from .bag import bag_options, pop_bag_options
 from .options import config_from_options, config_options
 
 
@@ -94,6 +95,7 @@ def _table(summary: dict) -> str:
 )
 @click.option("--force", is_flag=True, help="Recompute frames that already have results.")
 @click.option("--fail-fast", is_flag=True, help="Stop at the first failed frame.")
+@bag_options(with_selector=False)
 @config_options(IngestConfig)
 @config_options(FilterConfig)
 @config_options(SegmentConfig)
@@ -109,7 +111,11 @@ def batch_cmd(
     depth scale 5000). Finished frames (same inputs, config and version) are skipped
     unless --force; a bad frame is recorded as failed and the rest go on. Object ids are
     kept stable across frames. Exit code 1 when any frame failed.
+
+    INPUT may be a ROS bag (.bag, .mcap, .db3 or a ROS 2 bag folder) with --topic:
+    its frames are written to OUT/bag_frames/ and processed as a frame sequence.
     """
+    bag = pop_bag_options(input_dir, kwargs)
     icfg = config_from_options(IngestConfig, IngestConfig(), kwargs)
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
     scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
@@ -121,9 +127,16 @@ def batch_cmd(
         fail_fast=fail_fast,
     )
     opts = opts_of(ctx)
-    summary = run_batch(
-        input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_Progress(quiet=False)
-    )
+    if bag is not None:
+        from ..bag_stage import batch_bag
+
+        summary = batch_bag(
+            input_dir, bag[0], out, icfg, fcfg, scfg, opts.seed, bcfg, _Progress(False)
+        )
+    else:
+        summary = run_batch(
+            input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_Progress(False)
+        )
     click.echo(_table(summary), err=True)
     emit(ctx, summary, f"summary in {out / 'summary.json'}")
     if summary["n_failed"]:
