@@ -315,22 +315,31 @@ def run_batch(
         )
     n_total = len(frames)
 
-    def on_result(r: dict) -> None:
-        results[r["frame_id"]] = r
-        if progress is not None:
-            progress(len(results), n_total, r)
+    from . import progress as _progress
 
-    if progress is not None and results:
-        progress(
-            len(results),
-            n_total,
-            {"status": "cached", "frame_id": f"{len(results)} cached"},
-        )
-    if tasks:
-        if cfg.engine == "local":
-            _run_local(tasks, cfg.workers, cfg.fail_fast, on_result)
-        else:
-            _run_dask(tasks, cfg, on_result)
+    with _progress.task("batch", total=n_total, unit="frame") as bar:
+
+        def on_result(r: dict) -> None:
+            results[r["frame_id"]] = r
+            bar.update(1)
+            bar.set_postfix_str(f"{r['frame_id']}: {r['status']}")
+            if progress is not None:
+                progress(len(results), n_total, r)
+
+        if results:
+            bar.update(len(results))
+            bar.set_postfix_str(f"{len(results)} cached")
+            if progress is not None:
+                progress(
+                    len(results),
+                    n_total,
+                    {"status": "cached", "frame_id": f"{len(results)} cached"},
+                )
+        if tasks:
+            if cfg.engine == "local":
+                _run_local(tasks, cfg.workers, cfg.fail_fast, on_result)
+            else:
+                _run_dask(tasks, cfg, on_result)
 
     # stable ids across frames, in frame order, from every finished frame
     ok_ids = [

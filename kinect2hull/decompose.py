@@ -224,6 +224,10 @@ def run_coacd_guarded(
     out: list = [None] * len(meshes)
     current = -1
     deadline = time.monotonic() + timeout_s
+    from . import progress
+
+    bar_cm = progress.task("coacd", total=len(meshes), unit="object")
+    bar = bar_cm.__enter__()  # closed in the `finally` below
     try:
         while True:
             left = deadline - time.monotonic()
@@ -254,9 +258,11 @@ def run_coacd_guarded(
                 current = msg[1]
             elif msg[0] == "parts":
                 out[msg[1]] = msg[2]
+                bar.update(1)
             elif msg[0] == "done":
                 break
     finally:
+        bar_cm.__exit__(None, None, None)
         if proc.is_alive():
             proc.kill()
         proc.join(timeout=5)

@@ -416,7 +416,8 @@ def scan_to_hulls(
     with m.stage("ingest") as rec:
         cloud = load_frame(inp, icfg)
         rec["points"] = len(cloud.points_world)
-    log.info("ingest: %d points", len(cloud.points_world))
+    n_pts, t_s = len(cloud.points_world), m.stages[-1]["seconds"]
+    log.info("ingest: %d points (%.3f s)", n_pts, t_s)
     with m.stage("filter") as rec:
         try:
             res = filter_cloud(cloud, fcfg, np.random.default_rng(seed))
@@ -426,11 +427,19 @@ def scan_to_hulls(
             res = FilterResult(objects=[], support_plane=None, removed={})
             rec["warnings"] = warnings
         rec.update(_filter_counts(res))
-    log.info("filter: %d object(s) %s", len(res.objects), [len(o) for o in res.objects])
+    log.info(
+        "filter: %d object(s) %s, removed %s (%.3f s)",
+        len(res.objects),
+        [len(o) for o in res.objects],
+        res.removed,
+        m.stages[-1]["seconds"],
+    )
     with m.stage("segment") as rec:
         objs, dec = _segment(cloud, res.objects, res.support_plane, scfg, seed)
         rec.update({"hulls": len(dec.hulls), "skipped": dec.skipped})
-    log.info("segment: %d hull(s)", len(dec.hulls))
+    log.info("segment: %d hull(s) (%.3f s)", len(dec.hulls), m.stages[-1]["seconds"])
+    for line in dec.skipped:
+        log.info("segment: skipped %s", line)
     wd = write_dir
     written = [_objects_ply(wd, cloud, res.objects)] if objects_ply else []
     written += _write_hull_outputs(
@@ -485,7 +494,13 @@ def run_synth(
     folders = (
         [out_dir] if frames == 1 else [out_dir / f"frame_{i:03d}" for i in range(frames)]
     )
-    renders = [render(scene, cfg, rng) for _ in folders]  # all in memory, then write
+    from . import progress
+
+    renders = []  # all in memory, then write
+    with progress.task("synth", total=len(folders), unit="frame") as bar:
+        for _ in folders:
+            renders.append(render(scene, cfg, rng))
+            bar.update(1)
     for folder, r in zip(folders, renders, strict=True):
         written += [
             write_depth_png(folder / "depth.png", r.depth_raw),

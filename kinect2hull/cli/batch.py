@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+import logging
 from pathlib import Path
 
 import click
@@ -15,34 +15,15 @@ from . import emit, main, opts_of, seed_option
 from .bag import bag_options, pop_bag_options
 from .options import config_from_options, config_options
 
+log = logging.getLogger("kinect2hull")
 
-class _Progress:
-    """A one-line progress bar on stderr (a log line per frame when not a terminal)."""
 
-    def __init__(self, quiet: bool) -> None:
-        self.tty = sys.stderr.isatty()
-        self.quiet = quiet
-
-    def __call__(self, done: int, total: int, r: dict) -> None:
-        if self.quiet:
-            return
-        status = r.get("status", "")
-        if self.tty:
-            w = 30
-            fill = int(w * done / max(total, 1))
-            click.echo(
-                f"\r[{'#' * fill}{'.' * (w - fill)}] {done}/{total} frames  "
-                f"{r.get('frame_id', '')}: {status}\x1b[K",
-                err=True,
-                nl=False,
-            )
-            if done == total:
-                click.echo("", err=True)
-        else:
-            extra = f" ({r['error']})" if status == "failed" else ""
-            click.echo(
-                f"{done}/{total} {r.get('frame_id', '')}: {status}{extra}", err=True
-            )
+def _frame_line(done: int, total: int, r: dict) -> None:
+    """-v: one log line per finished frame (the progress bar is the default view)."""
+    status = r.get("status", "")
+    extra = f" ({r['error']})" if status == "failed" else ""
+    secs = f" {r['seconds']:.2f} s" if isinstance(r.get("seconds"), float) else ""
+    log.info("%d/%d %s: %s%s%s", done, total, r.get("frame_id", ""), status, secs, extra)
 
 
 def _table(summary: dict) -> str:
@@ -131,13 +112,14 @@ def batch_cmd(
         from ..bag_stage import batch_bag
 
         summary = batch_bag(
-            input_dir, bag[0], out, icfg, fcfg, scfg, opts.seed, bcfg, _Progress(False)
+            input_dir, bag[0], out, icfg, fcfg, scfg, opts.seed, bcfg, _frame_line
         )
     else:
         summary = run_batch(
-            input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_Progress(False)
+            input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_frame_line
         )
-    click.echo(_table(summary), err=True)
+    if not opts.quiet and not opts.json:  # the table is for people
+        click.echo(_table(summary), err=True)
     emit(ctx, summary, f"summary in {out / 'summary.json'}")
     if summary["n_failed"]:
         first = next(r for r in summary["frames"] if r["status"] == "failed")

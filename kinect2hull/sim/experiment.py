@@ -467,11 +467,18 @@ def run_experiment(
     task = ur5_task() if task is None else task
     lc = ur5_limitation_config(cfg.dt_s)
     trials: dict[str, tuple[Trial, ...]] = {}
-    for name in cfg.controllers:
-        trials[name] = tuple(
-            run_trial(task, name, i, cfg, lc, keep_path=i < cfg.keep_paths)
-            for i in range(cfg.trials)
-        )
+    from .. import progress
+
+    total = len(cfg.controllers) * cfg.trials
+    with progress.task("experiment", total=total, unit="trial") as bar:
+        for name in cfg.controllers:
+            bar.set_postfix_str(name)
+            runs = []
+            for i in range(cfg.trials):
+                keep = i < cfg.keep_paths
+                runs.append(run_trial(task, name, i, cfg, lc, keep_path=keep))
+                bar.update(1)
+            trials[name] = tuple(runs)
     summary = {
         "controllers": {n: aggregate(ts, cfg.time_limit_s) for n, ts in trials.items()},
         "config": {
