@@ -81,6 +81,15 @@ def _ascii_rows(
     raise _fail(path, None, f"could not parse the {what} rows")  # pragma: no cover
 
 
+def _no_extra_rows(path: Path, body: list[bytes], numbers: list[int], n: int) -> None:
+    if len(body) > n:
+        raise _fail(
+            path,
+            numbers[n],
+            f"{len(body)} data rows, but the header declares {n} (wrong count?)",
+        )
+
+
 def _nonfinite(
     path: Path, xyz: np.ndarray, numbers: list[int] | None, what: str, allow_nan: bool
 ) -> None:
@@ -177,6 +186,7 @@ def read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         body, first = _body_lines(data, start, len(header))
         for _name, count, _p in elements[:vi]:  # skip earlier elements (one row each)
             body, first = body[count:], first[count:]
+        _no_extra_rows(path, body, first, sum(e[1] for e in elements[vi:]))
         rows = _ascii_rows(path, body, first, n, len(props), "vertex")
         cols = {p[0]: rows[:, k] for k, p in enumerate(props)}
         xyz = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
@@ -282,6 +292,7 @@ def read_pcd_data(
     kind = head["DATA"][0].lower()
     if kind == "ascii":
         body, first = _body_lines(data, start, len(header))
+        _no_extra_rows(path, body, first, n)
         rows = _ascii_rows(path, body, first, n, len(names), "point")
         cols = {nm: rows[:, k] for k, nm in enumerate(names)}
     else:
