@@ -9,16 +9,16 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from .layouts import (
-    Layout,
-    _bottle,
-    _box,
-    _cylinder,
-    _translate,
+from .layouts import Layout
+from .solids import (
+    bottle_solid,
+    box_solid,
+    cylinder_solid,
     make_l,
     make_laptop,
     make_touching_boxes,
     place,
+    translation,
 )
 from .synth import Scene, SceneObject, SynthConfig, _pose, table_and_floor, tabletop_scene
 
@@ -42,11 +42,11 @@ def box_bottle() -> Layout:
 def occluder() -> Layout:
     """A wide box in front of a cylinder and a bottle, hiding about the lower half
     of each (their bottoms included) from the camera."""
-    box = _box("box", (0.07, 0.34, 0.13), _translate((0.0, 0.0, 0.065)))
-    cyl = _cylinder("cylinder", 0.04, 0.16, np.eye(4))
+    box = box_solid("box", (0.07, 0.34, 0.13), translation((0.0, 0.0, 0.065)))
+    cyl = cylinder_solid("cylinder", 0.04, 0.16, np.eye(4))
     dims = {"body_radius_m": 0.035, "body_height_m": 0.13, "shoulder_height_m": 0.04,
             "neck_radius_m": 0.013, "neck_height_m": 0.04}  # fmt: skip
-    bottle = _bottle("bottle", dims, np.eye(4))
+    bottle = bottle_solid("bottle", dims, np.eye(4))
     objs = [
         _single(box, "box", (0.63, 0.0), 0.0),
         _single(cyl, "cylinder", (0.47, 0.08), 0.0),
@@ -73,7 +73,7 @@ def touching_boxes() -> Layout:
 def box_wall() -> Layout:
     """A box in front of a tall panel standing on the table: the camera sees the
     panel above and beside the box, so the space behind the box's top is free."""
-    box = _box("box", (0.10, 0.16, 0.10), _translate((0.0, 0.0, 0.05)))
+    box = box_solid("box", (0.10, 0.16, 0.10), translation((0.0, 0.0, 0.05)))
     objs = [_single(box, "box", (0.50, 0.0), 0.0)]
     size = (0.02, 0.70, 0.50)
     wall_pose = _pose((0.30, 0.0, size[2] / 2), 0.0)

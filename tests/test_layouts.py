@@ -172,8 +172,8 @@ def test_every_object_visible_in_the_noisy_render(layouts):
         assert np.all(counts[: len(lay.scene.objects)] > 0), counts
         # hit_part names a part only on multi-part objects
         for i, o in enumerate(lay.scene.objects):
-            parts = np.unique(r.hit_part[r.hit_id == i])
-            assert set(parts) <= (set(range(len(o.parts))) if o.parts else {-1})
+            parts = set(np.unique(r.hit_part[r.hit_id == i]).tolist())
+            assert parts == (set(range(len(o.parts))) if o.parts else {-1}), o.name
 
 
 def _hidden_fraction(layout, target: str, occluders: set[str]) -> tuple[float, float]:
