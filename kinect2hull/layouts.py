@@ -18,6 +18,7 @@ gives the same scene and camera.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,7 @@ from .solids import (
 from .synth import (
     Scene,
     SceneObject,
+    SynthConfig,
     scene_surfaces,
     table_and_floor,
     tabletop_scene,
@@ -115,6 +117,12 @@ class Layout:
     scene: Scene
     eye_m: tuple[float, float, float]
     target_m: tuple[float, float, float]
+
+    def synth_config(self, cfg: SynthConfig | None = None) -> SynthConfig:
+        """`cfg` (default `SynthConfig()`) with this layout's camera pose."""
+        return dataclasses.replace(
+            cfg or SynthConfig(), eye_m=self.eye_m, target_m=self.target_m
+        )
 
 
 def _rand_bottle_dims(rng: np.random.Generator) -> dict:

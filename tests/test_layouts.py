@@ -166,8 +166,7 @@ def test_leaning_body_rests_on_table_and_box_edge():
 
 def test_every_object_visible_in_the_noisy_render(layouts):
     for k, lay in enumerate(layouts[:6]):
-        cfg = dataclasses.replace(SMALL, eye_m=lay.eye_m, target_m=lay.target_m)
-        r = render(lay.scene, cfg, np.random.default_rng(k))
+        r = render(lay.scene, lay.synth_config(SMALL), np.random.default_rng(k))
         counts = np.bincount(r.hit_id[r.hit_id >= 0], minlength=len(lay.scene.objects))
         assert np.all(counts[: len(lay.scene.objects)] > 0), counts
         # hit_part names a part only on multi-part objects
@@ -228,6 +227,15 @@ def test_box_wall_camera_sees_the_wall_above_and_beside_the_box():
     assert wall.sum() > 0.1 * ids.size
     rows = np.nonzero((ids == 0).any(axis=1))[0]
     assert wall[: rows.min()].any()  # wall above the box in the image
+    # seen free: 5 cm behind the box's back face, 2 cm above its top; hidden: just
+    # behind it near the table
+    cam = _camera(lay)
+    depth = true_depth(scene_surfaces(lay.scene)[0], cam)
+    w2c = np.linalg.inv(cam.camera2world)
+    for p, free in (((0.40, 0.0, 0.12), True), ((0.43, 0.0, 0.02), False)):
+        u, v, z = cam.project((w2c[:3, :3] @ np.array(p) + w2c[:3, 3])[None])
+        d = depth[int(round(v[0])), int(round(u[0]))]
+        assert (d > z[0] + 0.01) == free, (p, d, z[0])
 
 
 def test_named_layouts_all_build_and_box_bottle_is_the_demo_scene():
