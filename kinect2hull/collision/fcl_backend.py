@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .contact import Contact
+from .results import Contact
 from .shapes import Box, Capsule, Point, Polytope, Shape, Sphere, check_shape
 
 try:  # optional at import time; fails on use with the install command

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
-from .contact import MAX_ITERATIONS, Contact
+from .results import MAX_ITERATIONS, Contact
 from .shapes import Shape, check_shape
 
 
