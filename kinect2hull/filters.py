@@ -19,6 +19,19 @@ from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
 from .errors import DataError, NoObjectsError
 from .ingest import Cloud
 from .noise import axial_sigma_m
+from .planes import (
+    PlaneScene,
+    claim_points,
+    detect_planes,
+    plane_params_for,
+    to_obstacles,
+)
+
+
+#: Planar patches are linked at this multiple of the cluster tolerance: their points
+#: already lie on one plane, and a wall seen at 80 deg incidence has neighbours ~6x
+#: farther apart than one facing the camera.
+PATCH_TOLERANCE_FACTOR = 3.0
 
 
 # --------------------------------------------------------------------------- image space
@@ -340,9 +353,12 @@ def organised_clusters(
     idx: np.ndarray,
     tolerance_m: float,
     radius_px: int = 2,
+    node_tolerance_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """(len(idx),) component labels of grid nodes linked when image-window neighbours
-    (offset <= radius_px, which bridges one missing pixel) are closer than tolerance_m."""
+    (offset <= radius_px, which bridges one missing pixel) are closer than tolerance_m,
+    or, with `node_tolerance_m` ((len(idx),) per node), than the larger tolerance of
+    the two nodes of each pair (the depth-adaptive tolerance at the farther one)."""
     h, w = shape
     n = len(idx)
     member = -np.ones(h * w, dtype=np.int64)
@@ -358,13 +374,35 @@ def organised_clusters(
         j = np.where(inb, member[nb], -1)
         ok = j >= 0
         diff = points[nb[ok]] - points[idx[ok]]
-        close = np.einsum("ij,ij->i", diff, diff) <= tolerance_m**2
+        if node_tolerance_m is None:
+            tol2 = tolerance_m**2
+        else:
+            tol2 = np.maximum(node_tolerance_m[ok], node_tolerance_m[j[ok]]) ** 2
+        close = np.einsum("ij,ij->i", diff, diff) <= tol2
         rows.append(np.flatnonzero(ok)[close])
         cols.append(j[ok][close])
     r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
     c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
     graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n))
     return connected_components(graph, directed=False)[1]
+
+
+def cluster_tolerance_m(
+    depth_m: np.ndarray,
+    floor_m: float,
+    fx_px: float,
+    spacing_px: float,
+    k_sigma: float = 3.0,
+) -> np.ndarray:
+    """(n,) depth-adaptive cluster tolerance: max(floor_m, k sigma_z(z) + q(z) +
+    2 s(z)), with sigma_z the Kinect axial noise, q(z) = z^2 / (8 b fx) the disparity
+    step (as in the flying-pixel test) and s(z) = spacing_px z / fx the lateral
+    distance of neighbouring samples. ~2 cm (the floor) up to ~1.2 m, ~5 cm at 2 m,
+    ~10 cm at 3 m, where the Kinect's depth steps are 1.3 and 2.9 cm."""
+    z = np.asarray(depth_m, dtype=np.float64)
+    q = z * z / (KINECT_V1_DISPARITY_SUBPIXEL * KINECT_V1_BASELINE_M * fx_px)
+    t = k_sigma * axial_sigma_m(z) + q + 2.0 * spacing_px * z / fx_px
+    return np.maximum(floor_m, t)
 
 
 def _order_clusters(
@@ -406,6 +444,14 @@ class FilterResult:
     objects: list[np.ndarray]
     support_plane: np.ndarray | None
     removed: dict[str, int] = field(default_factory=dict)
+    planes: tuple = ()
+    """kinect2hull.hulls.PlanarObstacle per detected plane (support, floor, walls, ...)."""
+    support_kind: str | None = None
+    """Role of the support: "floor" or "table" (None: no support)."""
+    warnings: tuple[str, ...] = ()
+    """Uncertain choices (two support candidates, tilted support, none found)."""
+    plane_choice: dict = field(default_factory=dict)
+    """How the support was chosen (up and its source, candidates), for the manifest."""
 
 
 def _find_support(
@@ -438,6 +484,26 @@ def _above_support(
         return np.ones(len(pts), dtype=bool)
     sd = pts @ plane_eq[:3] + plane_eq[3]
     return sd > max(cfg.plane_threshold_m, cfg.plane_clearance_m)
+
+
+def _count_plane_claims(scene: PlaneScene, removed: dict, suffix: str) -> None:
+    sup = 0 if scene.support is None else len(scene.planes[scene.support].claimed)
+    removed["support_plane" + suffix] = int(sup)
+    removed["structure_planes" + suffix] = int(np.count_nonzero(scene.claimed) - sup)
+
+
+def _result(objects, scene: PlaneScene | None, removed: dict, scale: int):
+    if scene is None:
+        return FilterResult(objects=objects, support_plane=None, removed=removed)
+    return FilterResult(
+        objects=objects,
+        support_plane=scene.support_equation,
+        removed=removed,
+        planes=to_obstacles(scene, scale),
+        support_kind=scene.support_role,
+        warnings=scene.warnings,
+        plane_choice=scene.choice,
+    )
 
 
 def filter_cloud(
@@ -535,11 +601,44 @@ def _filter_organised(
     gc = np.take(gpts, cand, axis=0)
     if len(cand) == 0:
         raise DataError("no valid depth left after range clip and flying-pixel removal")
-    plane_eq = (
-        _find_support(gc, cfg, rng, cam.center_world) if cfg.support_plane else None
-    )
-    above = _above_support(gc, plane_eq, cfg)
-    removed["support_plane_grid"] = int(np.count_nonzero(~above))
+    zflat = z.reshape(-1)
+    scene, pparams = None, None
+    if cfg.support_plane:
+        gz = np.take(zflat, np.take(gpix, cand))
+        pparams = plane_params_for(cfg, cam.camera2world, s)
+        # planar patches: inliers of one plane, linked by image adjacency with a
+        # generous tolerance (grazing walls have wide neighbour spacings)
+        comp_tol = PATCH_TOLERANCE_FACTOR * cluster_tolerance_m(
+            gz, cfg.cluster_tolerance_m, cam.fx, s * cfg.window_px, cfg.cluster_k_sigma
+        )
+
+        def components(sub: np.ndarray) -> np.ndarray:
+            return organised_clusters(
+                gpts,
+                gshape,
+                cand[sub],
+                cfg.cluster_tolerance_m,
+                cfg.window_px,
+                comp_tol[sub],
+            )
+
+        area = (s * gz / cam.fx) * (s * gz / cam.fy)
+        scene = detect_planes(
+            gc,
+            cam.center_world,
+            gz,
+            area,
+            pparams,
+            rng,
+            components,
+            cfg.structure_planes,
+            forward=cam.camera2world[:3, 2],
+        )
+        above = ~scene.claimed
+        _count_plane_claims(scene, removed, "_grid")
+    else:
+        above = np.ones(len(cand), dtype=bool)
+    plane_eq = None if scene is None else scene.support_equation
     cand = cand[above]
     if len(cand) == 0:
         raise NoObjectsError("no points left above the support plane")
@@ -556,8 +655,17 @@ def _filter_organised(
             removed["radius_outliers_grid"] = int(np.count_nonzero(keep & ~rk))
             keep &= rk
         cand = cand[keep]
+    node_tol = None
+    if cfg.cluster_depth_adaptive:
+        node_tol = cluster_tolerance_m(
+            np.take(zflat, np.take(gpix, cand)),
+            cfg.cluster_tolerance_m,
+            cam.fx,
+            s * cfg.window_px,
+            cfg.cluster_k_sigma,
+        )
     labels = organised_clusters(
-        gpts, gshape, cand, cfg.cluster_tolerance_m, cfg.window_px
+        gpts, gshape, cand, cfg.cluster_tolerance_m, cfg.window_px, node_tol
     )
     # stride^2 full-resolution pixels stand behind each grid node
     clusters = _order_clusters(
@@ -585,10 +693,24 @@ def _filter_organised(
     fi = np.flatnonzero(good & (near_full > 0))
     fv, fu = np.divmod(fi, w)
     fp = pts_of(fi)
-    sel = _above_support(fp, plane_eq, cfg)
-    fi, fv, fu, fp = fi[sel], fv[sel], fu[sel], fp[sel]
+    fz = np.take(zflat, fi)
+    if scene is not None:
+        sel = ~claim_points(scene, fp, fz, pparams)
+        fi, fv, fu, fp, fz = fi[sel], fv[sel], fu[sel], fp[sel], fz[sel]
     best_l = -np.ones(len(fi), dtype=np.int64)
-    tol2 = cfg.cluster_tolerance_m**2
+    if cfg.cluster_depth_adaptive:
+        tol2 = (
+            cluster_tolerance_m(
+                fz,
+                cfg.cluster_tolerance_m,
+                cam.fx,
+                s * cfg.window_px,
+                cfg.cluster_k_sigma,
+            )
+            ** 2
+        )
+    else:
+        tol2 = np.full(len(fi), cfg.cluster_tolerance_m**2)
     todo = np.arange(len(fi))
     for dv, du in (
         (0, 0),
@@ -608,7 +730,7 @@ def _filter_organised(
         gnode = np.where(inb, gv * gshape[1] + gu, 0)
         lab = np.where(inb, gl[gnode], -1)
         diff = np.take(gpts, gnode, axis=0) - np.take(fp, todo, axis=0)
-        ok = (lab >= 0) & (np.einsum("ij,ij->i", diff, diff) <= tol2)
+        ok = (lab >= 0) & (np.einsum("ij,ij->i", diff, diff) <= tol2[todo])
         best_l[todo[ok]] = lab[ok]
         todo = todo[~ok]
     removed["unassigned"] = int(len(todo))
@@ -624,7 +746,7 @@ def _filter_organised(
     objects = [o for o in objects if len(o) >= 4]
     if not objects:
         raise _no_objects(cfg)
-    return FilterResult(objects=objects, support_plane=plane_eq, removed=removed)
+    return _result(objects, scene, removed, s * s)
 
 
 def _filter_unorganised(
@@ -647,14 +769,34 @@ def _filter_unorganised(
     idx = idx[k]
     if len(idx) == 0:
         raise DataError("no points left after range clip")
-    plane_eq = (
-        _find_support(pts[idx], cfg, rng, cloud.camera.center_world)
-        if cfg.support_plane
-        else None
-    )
-    above = _above_support(pts[idx], plane_eq, cfg)
-    removed["support_plane"] = int(np.count_nonzero(~above))
-    idx = idx[above]
+    scene = None
+    if cfg.support_plane:
+        view = cloud.camera.center_world
+        sub = pts[idx]
+        tol = max(cfg.cluster_tolerance_m, 2.0 * cfg.voxel_size_m)
+
+        def components(members: np.ndarray) -> np.ndarray:
+            p = sub[members]
+            pairs = cKDTree(p).query_pairs(tol, output_type="ndarray")
+            g = coo_matrix(
+                (np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])),
+                shape=(len(p), len(p)),
+            )
+            return connected_components(g, directed=False)[1]
+
+        scene = detect_planes(
+            sub,
+            view,
+            np.linalg.norm(sub - view, axis=1),
+            np.full(len(sub), cfg.voxel_size_m**2),
+            plane_params_for(cfg, cloud.camera.camera2world),
+            rng,
+            components,
+            cfg.structure_planes,
+            forward=cloud.camera.camera2world[:3, 2],
+        )
+        _count_plane_claims(scene, removed, "")
+        idx = idx[~scene.claimed]
     if cfg.statistical_k > 0:
         k = statistical_outlier_indices(
             pts[idx], cfg.statistical_k, cfg.statistical_std_ratio
@@ -675,6 +817,4 @@ def _filter_unorganised(
     removed["small_clusters"] = int(len(idx) - sum(len(c) for c in clusters))
     if not clusters:
         raise _no_objects(cfg)
-    return FilterResult(
-        objects=[idx[c] for c in clusters], support_plane=plane_eq, removed=removed
-    )
+    return _result([idx[c] for c in clusters], scene, removed, 1)

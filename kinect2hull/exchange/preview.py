@@ -3,6 +3,8 @@
 Headless (matplotlib Agg). Left panel: depth in grey with each labelled pixel tinted by
 the colour of its hull; right panel: a subsample of the points and the hull faces,
 seen from a fixed oblique angle, axes in metres (world frame). Same colours in both.
+Planar obstacles (floor, walls, table tops) are drawn in the 3-D view as translucent
+polygons coloured by kind, with their outline.
 """
 
 from __future__ import annotations
@@ -11,8 +13,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hulls import Hull
+from ..hulls import Hull, PlanarObstacle
 from .atomic import write_atomic
+
+#: Colours of the planar obstacles by kind.
+PLANE_COLORS = {
+    "support": (0.55, 0.35, 0.15),
+    "floor": (0.45, 0.45, 0.45),
+    "wall": (0.25, 0.45, 0.75),
+    "table": (0.75, 0.55, 0.25),
+    "structure": (0.55, 0.25, 0.6),
+}
 
 _MAX_POINTS = 6000  # scatter subsample: enough to read shapes, fast to render
 
@@ -30,11 +41,13 @@ def write_preview(
     labels: np.ndarray | None,
     points: np.ndarray | None,
     hulls: list[Hull],
+    planes: tuple[PlanarObstacle, ...] | list[PlanarObstacle] = (),
 ) -> Path:
     """Write the preview picture atomically; returns `path`.
 
     depth_m : (h, w) metres (0 = none) or None. labels : (h, w) int index into `hulls`
-    per pixel (-1 = none) or None. points : (n, 3) world points or None.
+    per pixel (-1 = none) or None. points : (n, 3) world points or None. planes :
+    planar obstacles drawn as polygons.
     """
     import matplotlib
 
@@ -70,6 +83,17 @@ def write_preview(
             p = p[np.linspace(0, len(p) - 1, _MAX_POINTS).astype(np.int64)]
         ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=0.3, c="k", alpha=0.4, depthshade=False)
         allv.append(p)
+    for pl in planes:
+        poly = np.asarray(pl.polygon, dtype=np.float64).reshape(-1, 3)
+        if len(poly) < 3:
+            continue
+        c = PLANE_COLORS.get(pl.kind, (0.5, 0.5, 0.5))
+        ax.add_collection3d(
+            Poly3DCollection(
+                [poly], facecolor=(*c, 0.15), edgecolor=(*c, 0.9), linewidths=1.0
+            )
+        )
+        allv.append(poly)
     for h, c in zip(hulls, cols, strict=False):
         tri = h.vertices[h.faces]
         ax.add_collection3d(
@@ -88,7 +112,13 @@ def write_preview(
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.view_init(elev=25, azim=-150)
-    ax.set_title("cloud and hulls (world frame)")
+    title = "cloud and hulls (world frame)"
+    if len(planes):
+        kinds = sorted({p.kind for p in planes})
+        title += f"\n{len(planes)} planes: " + ", ".join(
+            f"{sum(p.kind == k for p in planes)} {k}" for k in kinds
+        )
+    ax.set_title(title)
     fig.tight_layout()
 
     def _save(tmp: Path) -> None:
