@@ -48,10 +48,10 @@ from kinect2hull.segment import SegmentConfig  # noqa: E402
 try:  # the range table of FilterConfig (absent before issue 16: baseline runs)
     from kinect2hull.config import _FILTER_RANGES
 except ImportError:  # pragma: no cover
-    from kinect2hull.validate import GE0, GE1, GT0, Range
+    from types import SimpleNamespace as _R
 
-    _FILTER_RANGES = {"voxel_size_m": GT0, "grid_stride": GE1, "statistical_k": GE0,
-                      "cluster_min_points": GE1, "flying_max_slope_deg": Range(0, 90)}
+    _FILTER_RANGES = {"voxel_size_m": _R(lo=0.0), "grid_stride": _R(lo=1.0),
+                      "statistical_k": _R(lo=0.0), "cluster_min_points": _R(lo=1.0)}
 
 ROOT = Path(__file__).resolve().parents[1]
 OK, CHECK_OK = (0,), (0, 4)
@@ -569,6 +569,16 @@ def run_subprocess(case: Case) -> dict:
             "stderr": p.stderr.strip().splitlines()[-1:]}  # fmt: skip
 
 
+def _failure_class(r: dict) -> str:
+    """'kind | mutation (digits dropped) | what went wrong', to group failures."""
+    import re
+
+    what = re.sub(r"[-+]?\d[\d.e+-]*", "#", r["what"])
+    how = ("traceback" if r["traceback"] else "silent accept" if r["silent"] else
+           "output changed" if r["changed"] else f"exit {r['code']}")  # fmt: skip
+    return f"{r['kind']} | {what} | {how}"
+
+
 def main_(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -623,6 +633,7 @@ def main_(argv=None) -> dict:
         "by_kind": dict(Counter(r["kind"] for r in results)),
         "invalid_cases": sum(not c.valid for c in cases),
         "exit_codes": {str(k): v for k, v in Counter(r["code"] for r in results).items()},
+        "failure_classes": dict(Counter(_failure_class(r) for r in bad).most_common()),
         "failures": bad[:30],
         "seed": a.seed,
         "wall_time_s": round(time.perf_counter() - t0, 1),
