@@ -225,7 +225,22 @@ def _filter_counts(res: FilterResult) -> dict:
         "support_plane": None
         if res.support_plane is None
         else np.round(res.support_plane, 6).tolist(),
+        "support_kind": res.support_kind,
+        "planes": [
+            {"id": p.id, "kind": p.kind, "n_points": p.n_points, **p.meta}
+            for p in res.planes
+        ],
+        "plane_choice": res.plane_choice,
+        "plane_warnings": list(res.warnings),
     }
+
+
+def _plane_warnings(res: FilterResult, where: Any) -> list[str]:
+    """The filter's uncertain plane choices, said on stderr; returned for the record."""
+    out = [f"{where}: {w}" for w in res.warnings]
+    for msg in out:
+        log.warning("warning: %s", msg)
+    return out
 
 
 def run_filter(
@@ -249,6 +264,7 @@ def run_filter(
             except NoObjectsError as exc:
                 warnings.append(_empty_scene(cloud_path, exc, require_objects))
                 res = FilterResult(objects=[], support_plane=None, removed={})
+            warnings.extend(_plane_warnings(res, cloud_path))
             rec.update(_filter_counts(res))
             if warnings:
                 rec["warnings"] = warnings
@@ -297,11 +313,12 @@ def _write_hull_outputs(
     preview: bool,
     hulls_name: str = "hulls.json",
     warnings: list[str] | None = None,
+    planes: tuple = (),
 ) -> list[Path]:
     extra: dict[str, Any] = {"method": scfg.method, "skipped": dec.skipped}
     if warnings:
         extra["warnings"] = warnings
-    written = [write_hulls(out_dir / hulls_name, dec.hulls, **extra)]
+    written = [write_hulls(out_dir / hulls_name, dec.hulls, planes, **extra)]
     if preview:
         from .exchange.preview import write_preview
 
@@ -310,7 +327,9 @@ def _write_hull_outputs(
             labels = dec.label_image(objs, cloud.camera.width, cloud.camera.height)
         pts = np.concatenate([o.points_world for o in objs]) if objs else None
         written.append(
-            write_preview(out_dir / "preview.png", cloud.depth_m, labels, pts, dec.hulls)
+            write_preview(
+                out_dir / "preview.png", cloud.depth_m, labels, pts, dec.hulls, planes
+            )
         )
     return written
 
@@ -426,6 +445,7 @@ def scan_to_hulls(
             warnings.append(_empty_scene(where, exc, require_objects))
             res = FilterResult(objects=[], support_plane=None, removed={})
             rec["warnings"] = warnings
+        warnings.extend(_plane_warnings(res, inp.cloud or inp.depth))
         rec.update(_filter_counts(res))
     log.info(
         "filter: %d object(s) %s, removed %s (%.3f s)",
@@ -443,7 +463,7 @@ def scan_to_hulls(
     wd = write_dir
     written = [_objects_ply(wd, cloud, res.objects)] if objects_ply else []
     written += _write_hull_outputs(
-        wd, cloud, objs, dec, scfg, preview, hulls_name, warnings
+        wd, cloud, objs, dec, scfg, preview, hulls_name, warnings, res.planes
     )
     if extra_manifest:
         m.config.update(extra_manifest)

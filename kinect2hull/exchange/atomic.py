@@ -76,9 +76,10 @@ def dumps_json(obj: Any) -> str:
     return json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n"
 
 
-def read_json_document(path: str | Path, schema: str) -> dict:
-    """Read a JSON object whose "schema" field must equal `schema`; DataError naming the
-    file when it is missing, unreadable, not JSON, or of another schema."""
+def read_json_document(path: str | Path, schema: str | tuple[str, ...]) -> dict:
+    """Read a JSON object whose "schema" field must equal `schema` (or one of them);
+    DataError naming the file when it is missing, unreadable, not JSON, or of another
+    schema."""
     from ..errors import DataError
 
     path = Path(path)
@@ -88,9 +89,11 @@ def read_json_document(path: str | Path, schema: str) -> dict:
         raise DataError(f"{path}: file not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise DataError(f"{path}: not a readable JSON file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != schema:
+    accepted = (schema,) if isinstance(schema, str) else tuple(schema)
+    if not isinstance(doc, dict) or doc.get("schema") not in accepted:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise DataError(f"{path}: expected schema {schema!r}, got {got!r}")
+        want = " or ".join(repr(s) for s in accepted)
+        raise DataError(f"{path}: expected schema {want}, got {got!r}")
     return doc
 
 

@@ -1,11 +1,19 @@
-"""`hulls.json` (schema "kinect2hull.hulls/1"): a hull set with V- and H-representation.
+"""`hulls.json` (schema "kinect2hull.hulls/2"): a hull set with V- and H-representation
+and the scene's planar obstacles.
 
 ```
-{"schema": "kinect2hull.hulls/1", "frame": "world", "units": "m",
+{"schema": "kinect2hull.hulls/2", "frame": "world", "units": "m",
  "hulls": [{"id", "object", "vertices", "faces", "planes", "centroid",
-            "volume_m3", "n_points", "meta"}], ...extra top-level keys}
+            "volume_m3", "n_points", "meta"}],
+ "planes": [{"id", "normal", "offset", "polygon", "n_points", "kind", "meta"}],
+ ...extra top-level keys}
 ```
-`planes` rows `[a, b, c, d]` have unit normals, `a x + b y + c z + d <= 0` inside.
+Hull `planes` rows `[a, b, c, d]` have unit normals, `a x + b y + c z + d <= 0` inside.
+The top-level `planes` are bounded planar obstacles (floor, walls, table tops): the same
+inside convention `normal . x + offset <= 0` (behind the surface the camera saw), a
+convex `polygon` on the plane (counter-clockwise about the normal) and a `kind` of
+support|floor|wall|table|structure. Files of schema "kinect2hull.hulls/1" (no planes)
+are still read.
 """
 
 from __future__ import annotations
@@ -17,11 +25,17 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..errors import DataError
-from ..hulls import Hull
+from ..hulls import PLANE_KINDS, Hull, HullSet, PlanarObstacle
 from ..validate import check_coordinates
 from .atomic import read_json_document, write_json_atomic
 
-SCHEMA = "kinect2hull.hulls/1"
+SCHEMA = "kinect2hull.hulls/2"
+#: Older schemas still read (the same document without planar obstacles).
+READ_SCHEMAS = ("kinect2hull.hulls/1", SCHEMA)
+#: A planar obstacle's normal must be unit to this tolerance and its polygon within
+#: this distance (metres) of its plane.
+PLANE_UNIT_TOL = 1e-6
+PLANE_POLYGON_TOL_M = 1e-4
 
 # Coordinates are written rounded to 1e-9 m (nanometres): far below sensor precision,
 # and it keeps files byte-identical across platforms whose last-ulp arithmetic differs.
@@ -73,29 +87,105 @@ def hull_from_dict(d: dict[str, Any], where: str = "hull") -> Hull:
     return Hull(hid, obj, vertices, faces, planes, centroid, vol, npts, dict(meta))
 
 
-def hulls_document(hulls: list[Hull], **extra: Any) -> dict[str, Any]:
-    """The full hulls.json document for `hulls` plus extra top-level keys."""
+def plane_to_dict(p: PlanarObstacle) -> dict[str, Any]:
+    """JSON-ready dict of one planar obstacle."""
+    return {
+        "id": p.id,
+        "kind": p.kind,
+        "normal": _r(p.normal),
+        "offset": round(float(p.offset), _DECIMALS),
+        "polygon": _r(np.asarray(p.polygon).reshape(-1, 3)),
+        "n_points": int(p.n_points),
+        "meta": p.meta,
+    }
+
+
+def plane_from_dict(d: Any, where: str = "plane") -> PlanarObstacle:
+    """Inverse of `plane_to_dict`; DataError naming `where` and the plane on malformed
+    input (kind unknown, normal not unit, polygon off its plane or < 3 vertices)."""
+    if not isinstance(d, dict):
+        raise DataError(f"{where}: every entry of 'planes' must be an object")
+    try:
+        pid = str(d["id"])
+        normal = np.asarray(d["normal"], dtype=np.float64).reshape(3)
+        offset = float(d["offset"])
+        poly = np.asarray(d["polygon"], dtype=np.float64).reshape(-1, 3)
+        npts = int(d.get("n_points", 0))
+        kind = str(d["kind"])
+        meta = dict(d.get("meta", {}))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"{where}: malformed plane entry ({exc})") from None
+    if kind not in PLANE_KINDS:
+        raise DataError(
+            f"{where}: plane {pid}: kind must be one of {', '.join(PLANE_KINDS)}, "
+            f"got {kind!r}"
+        )
+    if not (
+        np.all(np.isfinite(normal)) and np.isfinite(offset) and np.all(np.isfinite(poly))
+    ):
+        raise DataError(f"{where}: plane {pid} holds NaN or inf")
+    if abs(float(np.linalg.norm(normal)) - 1.0) > PLANE_UNIT_TOL:
+        raise DataError(f"{where}: plane {pid}: normal is not a unit vector")
+    if len(poly) < 3:
+        raise DataError(f"{where}: plane {pid}: polygon needs at least 3 vertices")
+    off = np.abs(poly @ normal + offset).max()
+    if off > PLANE_POLYGON_TOL_M:
+        raise DataError(f"{where}: plane {pid}: polygon lies {off:.3g} m off its plane")
+    return PlanarObstacle(pid, normal, offset, poly, npts, kind, meta)
+
+
+def planes_from_doc(doc: dict[str, Any], where: str) -> tuple[PlanarObstacle, ...]:
+    """The planar obstacles of a hulls.json document (none in schema /1 files)."""
+    raw = doc.get("planes", [])
+    if not isinstance(raw, list):
+        raise DataError(f"{where}: 'planes' must be a list")
+    planes = tuple(plane_from_dict(d, where) for d in raw)
+    ids = [p.id for p in planes]
+    dup = next((i for i in ids if ids.count(i) > 1), None)
+    if dup is not None:
+        raise DataError(f"{where}: plane id {dup!r} appears more than once")
+    return planes
+
+
+def hulls_document(
+    hulls: list[Hull], planes: tuple | list = (), **extra: Any
+) -> dict[str, Any]:
+    """The full hulls.json document for `hulls` and `planes` plus extra top-level keys."""
     doc: dict[str, Any] = {"schema": SCHEMA, "frame": "world", "units": "m"}
     doc.update(extra)
     doc["hulls"] = [hull_to_dict(h) for h in hulls]
+    doc["planes"] = [plane_to_dict(p) for p in planes]
     return doc
 
 
-def write_hulls(path: str | Path, hulls: list[Hull], **extra: Any) -> Path:
-    """Write hulls.json atomically."""
-    return write_json_atomic(path, hulls_document(hulls, **extra))
+def write_hulls(
+    path: str | Path, hulls: list[Hull], planes: tuple | list = (), **extra: Any
+) -> Path:
+    """Write hulls.json atomically (hulls and planar obstacles)."""
+    return write_json_atomic(path, hulls_document(hulls, planes, **extra))
+
+
+def read_hull_set(path: str | Path, repair: bool = False) -> HullSet:
+    """hulls.json as a HullSet: hulls, planar obstacles (none for /1 files), frame."""
+    hulls, meta = read_hulls(path, repair=repair)
+    return HullSet(
+        tuple(hulls),
+        planes_from_doc(meta, str(path)),
+        str(meta.get("frame", "world")),
+    )
 
 
 def read_hulls(
     path: str | Path, repair: bool = False
 ) -> tuple[list[Hull], dict[str, Any]]:
-    """Read hulls.json; returns (hulls, the document without the "hulls" list).
+    """Read hulls.json (schema /2 or /1); returns (hulls, the document without the
+    "hulls" list; its "planes" are checked, see `planes_from_doc`).
 
     Every hull is checked for consistency (`hull_inconsistency`) and ids must be
     unique; DataError naming the file, the hull and the problem. With `repair`, faces
     and planes are first rebuilt from the vertices (`repair_hull`)."""
     path = Path(path)
-    doc = read_json_document(path, SCHEMA)
+    doc = read_json_document(path, READ_SCHEMAS)
     if doc.get("units", "m") != "m" or not isinstance(doc.get("hulls"), list):
         raise DataError(f"{path}: expected units 'm' and a 'hulls' list")
     if not all(isinstance(h, dict) for h in doc["hulls"]):
@@ -106,6 +196,7 @@ def read_hulls(
         hulls = [repair_hull(h, str(path)) for h in hulls]
     for h in hulls:
         check_hull_consistency(h, str(path))
+    planes_from_doc(doc, str(path))  # refuse malformed planar obstacles on every load
     meta = {k: v for k, v in doc.items() if k != "hulls"}
     return hulls, meta
 
