@@ -65,7 +65,7 @@ def scan(tmp_path_factory):
 def test_scan_to_hulls_writes_hulls_for_box_and_bottle(scan):
     out, summary = scan
     hulls, meta = read_hulls(out / "hulls.json")
-    assert meta["schema"] == "kinect2hull.hulls/1" and meta["frame"] == "world"
+    assert meta["schema"] == "kinect2hull.hulls/2" and meta["frame"] == "world"
     assert sorted({h.object for h in hulls}) == [0, 1]
     scene = json.loads((SAMPLES / "box_bottle" / "scene.json").read_text())
     centres = {o["name"]: np.array(o["pose"])[:3, 3] for o in scene["objects"]}
