@@ -70,6 +70,8 @@ class LayoutConfig:
     """Every object point at least this far (horizontally) from the robot base."""
     reach_max_m: float = 0.75
     """... and at most this far (JACO's reach)."""
+    min_x_m: float = 0.05
+    """Every object point in front of the robot: world x at least this."""
     bearing_max_deg: float = 55.0
     """Layout centre within this angle of the base's +x axis."""
     cluster_radius_m: float = 0.18
@@ -189,7 +191,8 @@ def _footprint(mesh: trimesh.Trimesh):
 def _in_reach(mesh: trimesh.Trimesh, cfg: LayoutConfig) -> bool:
     v = np.asarray(mesh.vertices)
     rho = np.hypot(v[:, 0], v[:, 1])
-    return bool(np.all(rho >= cfg.reach_min_m) and np.all(rho <= cfg.reach_max_m))
+    ok = np.all(rho >= cfg.reach_min_m) and np.all(rho <= cfg.reach_max_m)
+    return bool(ok and np.all(v[:, 0] >= cfg.min_x_m))
 
 
 def random_layout(

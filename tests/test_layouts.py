@@ -84,7 +84,7 @@ def test_random_layouts_in_reach_on_table_camera_in_range(layouts):
             v = o.mesh.vertices
             rho = np.hypot(v[:, 0], v[:, 1])
             assert rho.min() >= 0.35 and rho.max() <= 0.75, o.name
-            assert np.all(v[:, 0] > 0.0)
+            assert np.all(v[:, 0] >= cfg.min_x_m)
             # resting on the table top: nothing below it, something on it
             assert v[:, 2].min() == pytest.approx(0.0, abs=1e-9), o.name
             d = np.linalg.norm(v - eye, axis=1)
