@@ -44,6 +44,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError
+from .freespace import FreeSpace
 
 COMPLETION_METHODS = ("extrude", "plane", "none")
 
@@ -61,6 +62,8 @@ class CompletionParams:
     silhouette_px: float
     flat_top_slab_m: float = 0.01
     flat_top_fraction: float = 0.6
+    occluded_extent_factor: float = 1.0
+    max_source_points: int = 300
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -90,16 +93,25 @@ def complete_points(
     p: CompletionParams,
     pixel_m: float = 0.0,
     base_height_m: float | None = None,
+    free: FreeSpace | None = None,
+    owner_id: int | None = None,
+    own_part: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Completed (k, 3) world points for one part's (n, 3) visible world points.
 
     `eye` is the camera centre in the world frame; `pixel_m` the size of one pixel at
     the part's depth (depth / fx), metres; `base_height_m` the height of the whole
     object's lowest point above the support plane (None: this part's own lowest point).
+    `free`: the frame's seen-free space; with it, "extrude" completion is carved
+    (`complete_carved`), without it (unorganised clouds) the fixed rules below apply.
     Returns the points and a dict for the hull's meta: "completion",
     "completion_thickness_m", "silhouette_growth_m", "completion_dropped_to_plane".
     """
     pts = np.asarray(points, dtype=np.float64)
+    if free is not None and p.method == "extrude" and len(pts):
+        return complete_carved(
+            pts, eye, support_plane, p, pixel_m, free, owner_id, own_part
+        )
     info = {
         "completion": p.method,
         "completion_thickness_m": 0.0,
@@ -194,4 +206,118 @@ def complete_points(
         low = out - (hb + p.ground_below_m)[:, None] * n
         out = np.vstack([out, low])
         info["completion_dropped_to_plane"] = True
+    return out, info
+
+
+def _view_frame(
+    pts: np.ndarray, eye: np.ndarray, plane: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(up, view, across): the support normal (world z without one), the mean viewing
+    direction made horizontal, and the horizontal direction across the view."""
+    up = np.asarray(plane[:3], np.float64) if plane is not None else np.array([0, 0, 1.0])
+    view = _unit(_unit(pts - eye).mean(axis=0))
+    flat = view - (view @ up) * up
+    if np.linalg.norm(flat) > 1e-3:  # else the camera looks straight down
+        view = _unit(flat)
+    across = np.cross(up, view)
+    if np.linalg.norm(across) < 1e-6:
+        across = np.cross(view, [1.0, 0.0, 0.0])
+        if np.linalg.norm(across) < 1e-6:
+            across = np.cross(view, [0.0, 1.0, 0.0])
+    return up, view, _unit(across)
+
+
+def _sources(pts: np.ndarray, k: int) -> np.ndarray:
+    """The hull vertices of the visible points plus an even subsample of them (at most
+    `k`): paths are clipped per point, so interior points matter too."""
+    step = max(int(np.ceil(len(pts) / max(k, 1))), 1)
+    return np.vstack([_hull_vertices(pts), pts[::step]])
+
+
+def complete_carved(
+    points: np.ndarray,
+    eye: np.ndarray,
+    support_plane: np.ndarray | None,
+    p: CompletionParams,
+    pixel_m: float,
+    free: FreeSpace,
+    owner_id: int | None = None,
+    own_part: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict]:
+    """Occlusion-aware completion bounded by the seen-free space, per point.
+
+    The visible points of a part are swept, each along its own path clipped at the first
+    seen-free sample (`FreeSpace.clip`), so the completed set grows only into unknown
+    space (the part's own shadow, an occluder's shadow, pixels without depth):
+
+    1. into occluded regions: horizontally across the view (both sides) and back toward
+       the camera, by up to `occluded_extent_factor` times the part's visible extent.
+       Beside a seen silhouette the background is free and the sweep stops within the
+       min-filter's pixels; behind an occluder (nearer depth, or no depth) it goes on,
+       so a half-hidden object is completed into the occluder's shadow; these paths
+       also stop on seen surfaces of other things (`owner_id`: the table at its foot);
+    2. away from the camera by the thickness prior T (module docstring: depth ~ width,
+       minus what is seen; the minimum thickness when a flat top is seen over most of
+       the width of a part that reaches the support), clipped the same way;
+    3. silhouette growth by `silhouette_px` pixels across and up (inside the
+       min-filtered band, so never into seen-free space);
+    4. straight down to `ground_below_m` below the support plane, clipped: a part
+       reaches the table when the space under it is hidden (by itself or by an
+       occluder in front), and stops where the camera sees under it.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    info: dict = {"completion": "extrude", "completion_carved": True}
+    plane = None if support_plane is None else np.asarray(support_plane, np.float64)
+    up, view, across = _view_frame(pts, eye, plane)
+    step = max(pixel_m, 1e-3)
+    g = p.silhouette_px * pixel_m
+    src = _sources(pts, p.max_source_points)
+    extent = max(float(np.ptp(src @ across)), float(np.ptp(src @ view))) + 2.0 * g
+    reach = p.occluded_extent_factor * extent
+    grown = [src]
+    if reach > 0 and own_part is not None:  # a sweep needs the part's own pixels
+        for d in (across, -across, -view):
+            grown.append(free.clip(src, src + reach * d, step, owner_id, own_part))
+    e = np.vstack(grown)
+    e = _hull_vertices(e)
+    width = float(np.ptp(e @ across)) + 2.0 * g
+    seen_depth = float(np.ptp(e @ view))
+    t = float(
+        np.clip(p.depth_factor * width - seen_depth, p.min_thickness_m, p.max_thickness_m)
+    )
+    stands = False
+    flat_top = False
+    if plane is not None:
+        h = pts @ up + plane[3]
+        low = src[(src @ up + plane[3]) <= float(h.min()) + p.flat_top_slab_m]
+        lh = low @ up + plane[3]
+        ends = free.clip(low, low - (lh + p.ground_below_m)[:, None] * up, step)
+        reached = (ends @ up + plane[3]) <= p.ground_contact_m
+        stands = bool(np.mean(reached) >= 0.5)
+        top = h >= h.max() - p.flat_top_slab_m
+        top_depth = float(np.ptp(pts[top] @ view))
+        flat_top = top_depth >= p.flat_top_fraction * width
+        if flat_top and stands:
+            t = p.min_thickness_m
+    out = np.vstack([e, free.clip(e, e + t * view, step, owner_id)])
+    out = _hull_vertices(out)
+    if g > 0:
+        out = np.vstack([out + g * across, out - g * across])
+        out = np.vstack([out, out + g * up])
+    dropped = False
+    if plane is not None:
+        hb = out @ up + plane[3]
+        ends = free.clip(out, out - (hb + p.ground_below_m)[:, None] * up, step)
+        dropped = bool(((ends @ up + plane[3]) <= p.ground_contact_m).any())
+        out = np.vstack([out, ends])
+    info.update(
+        {
+            "completion_thickness_m": t,
+            "completion_flat_top": bool(flat_top),
+            "completion_stands": stands,
+            "completion_dropped_to_plane": dropped,
+            "silhouette_growth_m": float(g),
+            "occluded_reach_m": float(reach),
+        }
+    )
     return out, info

@@ -16,6 +16,19 @@ Definitions (all world frame, metres):
   no sample inside any object goes to the object with most surface samples within
   `phantom_tol_m` of it; otherwise it is a phantom (touches no true object).
 - parts: hulls assigned per object.
+- volume_recall: fraction of the true solid inside the union of *all* hulls (seeded
+  Monte-Carlo samples uniform inside the true mesh, plane tolerance `INSIDE_TOL_M`).
+- seen_free_volume (with a `View` of the scene): volume of the object's assigned hulls
+  that lies in space the noise-free ground-truth depth shows empty, divided by the
+  object's true volume. A point x is seen free when the camera ray toward it hits a
+  true surface more than the noise band 3 sigma_z(range) before reaching x (exact ray
+  casting of every scene mesh, so it is the geometry's free space, not the pixel grid's).
+- cut_error_m (multi-part objects, whose parts the scene lists): every true surface
+  sample goes to the assigned hull it lies deepest in, every hull to the true part that
+  holds most of its samples; a sample whose hull belongs to another part is mislabelled
+  and its distance to the nearest surface sample of another part (the true boundary)
+  is its cut error; the 95th percentile is reported (0 when nothing is mislabelled,
+  None when fewer hulls than parts were assigned: no cut was made).
 """
 
 from __future__ import annotations
@@ -46,13 +59,39 @@ class EvalConfig:
     """A hull within this distance of a true surface touches it (not a phantom)."""
 
 
+    n_recall_samples: int = 20000
+    """Monte-Carlo samples inside each true solid for the volume recall."""
+    seen_free_sigma: float = 3.0
+    """Noise band of the seen-free test, in multiples of the Kinect sigma_z(range)."""
+
+
 @dataclass(frozen=True)
 class TrueObject:
-    """A ground-truth object: closed outward triangle mesh in the world frame."""
+    """A ground-truth object: closed outward triangle mesh in the world frame.
+
+    `parts`: for objects made of several solids (an L of two boxes, touching pairs),
+    one (vertices, faces) closed mesh per part; the object's occupancy is then the
+    union of the parts' (the object mesh may be their unmerged concatenation).
+    """
 
     name: str
     vertices: np.ndarray
     faces: np.ndarray
+    kind: str = "mesh"
+    parts: tuple = ()
+    volume_m3: float | None = None
+
+
+@dataclass(frozen=True)
+class View:
+    """What the camera of a synthetic scene could see: its centre and every surface.
+
+    eye : (3,) camera centre, world frame. surfaces : list of (vertices, faces) closed
+    or open meshes (objects, table, floor, walls), world frame.
+    """
+
+    eye: np.ndarray
+    surfaces: list
 
 
 def mesh_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
@@ -81,17 +120,112 @@ def sample_surface(
     )
 
 
-def occupancy(obj: TrueObject, points: np.ndarray) -> np.ndarray:
-    """(n,) bool: points inside the closed mesh (Open3D ray-casting parity test)."""
+def _raycasting_scene(meshes):
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
-    tm = o3d.t.geometry.TriangleMesh()
-    tm.vertex.positions = o3d.core.Tensor(np.asarray(obj.vertices, np.float32))
-    tm.triangle.indices = o3d.core.Tensor(np.asarray(obj.faces, np.int32))
-    scene.add_triangles(tm)
+    for v, f in meshes:
+        tm = o3d.t.geometry.TriangleMesh()
+        tm.vertex.positions = o3d.core.Tensor(np.asarray(v, np.float32))
+        tm.triangle.indices = o3d.core.Tensor(np.asarray(f, np.int32))
+        scene.add_triangles(tm)
+    return scene
+
+
+def _mesh_occupancy(vertices, faces, points: np.ndarray) -> np.ndarray:
+    import open3d as o3d
+
+    scene = _raycasting_scene([(vertices, faces)])
     q = o3d.core.Tensor(np.asarray(points, np.float32).reshape(-1, 3))
     return scene.compute_occupancy(q).numpy().astype(bool)
+
+
+def occupancy(obj: TrueObject, points: np.ndarray) -> np.ndarray:
+    """(n,) bool: points inside the object (Open3D ray-casting parity test; the union
+    of its parts' solids when it has parts)."""
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    if not obj.parts:
+        return _mesh_occupancy(obj.vertices, obj.faces, pts)
+    out = np.zeros(len(pts), dtype=bool)
+    for v, f in obj.parts:
+        out |= _mesh_occupancy(v, f, pts)
+    return out
+
+
+def true_volume(obj: TrueObject) -> float:
+    """The object's exact volume: given, or of its mesh (its parts touch, not overlap)."""
+    if obj.volume_m3 is not None:
+        return float(obj.volume_m3)
+    if obj.parts:
+        return float(sum(mesh_volume(v, f) for v, f in obj.parts))
+    return mesh_volume(obj.vertices, obj.faces)
+
+
+def sample_in_object(obj: TrueObject, n: int, rng: np.random.Generator) -> np.ndarray:
+    """About n points uniform inside the true solid (rejection in its bounding box)."""
+    v = np.asarray(obj.vertices, np.float64)
+    if obj.parts:
+        v = np.vstack([np.asarray(p[0], np.float64) for p in obj.parts])
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    box = float(np.prod(hi - lo))
+    frac = min(max(true_volume(obj) / max(box, 1e-300), 0.02), 1.0)
+    x = lo + rng.random((int(1.3 * n / frac) + 64, 3)) * (hi - lo)
+    return x[occupancy(obj, x)][:n]
+
+
+def surface_samples(
+    obj: TrueObject, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 3) samples uniform by area on the object's outer surface and (m,) the index
+    of the part each lies on (0 without parts). Samples of a part's faces that lie
+    inside another part (touching faces) are dropped: they are not surface."""
+    if not obj.parts:
+        return sample_surface(obj.vertices, obj.faces, n, rng), np.zeros(n, np.int64)
+    areas = []
+    for v, f in obj.parts:
+        v, f = np.asarray(v, np.float64), np.asarray(f, np.int64)
+        a = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        areas.append(0.5 * float(np.linalg.norm(a, axis=1).sum()))
+    tot = sum(areas)
+    pts, lab = [], []
+    for i, ((v, f), a) in enumerate(zip(obj.parts, areas, strict=True)):
+        s = sample_surface(v, f, max(int(round(n * a / tot)), 1), rng)
+        others = np.zeros(len(s), dtype=bool)
+        for j, (vj, fj) in enumerate(obj.parts):
+            if j != i:
+                # a touching face lies on the other part's boundary: probe just inside
+                # along the direction to that part's centre
+                c = np.asarray(vj, np.float64).mean(axis=0)
+                d = c - s
+                probe = s + 1e-4 * d / np.maximum(
+                    np.linalg.norm(d, axis=1, keepdims=True), 1e-12
+                )
+                others |= _mesh_occupancy(vj, fj, probe)
+        pts.append(s[~others])
+        lab.append(np.full(int((~others).sum()), i, np.int64))
+    return np.vstack(pts), np.concatenate(lab)
+
+
+def seen_free(view: View, points: np.ndarray, sigma: float) -> np.ndarray:
+    """(n,) bool: world points the noise-free camera sees to be empty (module doc)."""
+    import open3d as o3d
+
+    from .noise import axial_sigma_m
+
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return np.zeros(0, dtype=bool)
+    eye = np.asarray(view.eye, np.float64)
+    d = pts - eye
+    r = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(r, 1e-12)[:, None]
+    scene = _raycasting_scene(view.surfaces)
+    rays = np.hstack([np.broadcast_to(eye, pts.shape), u]).astype(np.float32)
+    t = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+    band = sigma * axial_sigma_m(r, np.zeros(len(r)))
+    # the ray reached beyond x by more than the band (or hit nothing at all): x is
+    # empty; a hit before x (or within the band) leaves x hidden or on the surface
+    return ~(t <= r + band)
 
 
 def sample_in_hull(hull: Hull, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -107,19 +241,21 @@ def evaluate_hulls(
     objects: list[TrueObject],
     rng: np.random.Generator,
     config: EvalConfig = EvalConfig(),
+    view: View | None = None,
+    support_plane: np.ndarray | None = None,
 ) -> dict:
     """Metrics of a hull set against ground-truth objects (see module docstring).
 
-    Returns {"objects": [{name, coverage, coverage_margin, excess_volume,
-    excess_volume_se, true_volume_m3, hull_union_volume_m3, parts, hull_ids}],
-    "phantom_hulls": int, "phantom_ids": [...], "n_hulls": int}.
+    Returns {"objects": [{name, kind, coverage, coverage_margin, excess_volume,
+    excess_volume_se, true_volume_m3, hull_union_volume_m3, parts, hull_ids,
+    volume_recall, seen_free_volume (with `view`), cut_error_m (objects with parts)}],
+    "phantom_hulls": int, "phantom_ids": [...], "n_hulls": int,
+    "support_penetration_m" (with `support_plane`: deepest hull vertex below it)}.
     """
     if not objects:
         raise DataError("evaluation: the scene holds no objects")
-    surf = [
-        sample_surface(o.vertices, o.faces, config.n_surface_samples, rng)
-        for o in objects
-    ]
+    surf_lab = [surface_samples(o, config.n_surface_samples, rng) for o in objects]
+    surf = [s for s, _ in surf_lab]
     assigned: list[list[Hull]] = [[] for _ in objects]
     phantom: list[str] = []
     for h in hulls:
@@ -142,7 +278,7 @@ def evaluate_hulls(
             phantom.append(h.id)
     rows = []
     for o, s, mine in zip(objects, surf, assigned, strict=True):
-        true_vol = mesh_volume(o.vertices, o.faces)
+        true_vol = true_volume(o)
         if true_vol <= 0:
             raise DataError(f"evaluation: object {o.name} mesh has no positive volume")
         cov = float(inside_any(hulls, s, tol_m=INSIDE_TOL_M).mean()) if hulls else 0.0
@@ -162,14 +298,79 @@ def evaluate_hulls(
                 "hull_union_volume_m3": round(vol, 9),
                 "parts": len(mine),
                 "hull_ids": [h.id for h in mine],
+                "kind": o.kind,
             }
         )
-    return {
+    # the newer figures draw their samples after the ones above, so coverage and
+    # excess stay the numbers they were for the same seed
+    for o, (s, lab), mine, row in zip(objects, surf_lab, assigned, rows, strict=True):
+        inner = sample_in_object(o, config.n_recall_samples, rng)
+        row["volume_recall"] = (
+            round(float(inside_any(hulls, inner, tol_m=INSIDE_TOL_M).mean()), 6)
+            if hulls and len(inner)
+            else 0.0
+        )
+        if view is not None:
+            row["seen_free_volume"] = round(
+                seen_free_volume(mine, view, rng, config) / row["true_volume_m3"], 4
+            )
+        if o.parts:
+            row["cut_error_m"] = cut_error(mine, s, lab)
+    out = {
         "objects": rows,
         "phantom_hulls": len(phantom),
         "phantom_ids": phantom,
         "n_hulls": len(hulls),
     }
+    if support_plane is not None:
+        pl = np.asarray(support_plane, np.float64)
+        pl = pl / np.linalg.norm(pl[:3])
+        depth = [float(-(h.vertices @ pl[:3] + pl[3]).min()) for h in hulls]
+        out["support_penetration_m"] = round(max([0.0, *depth]), 6)
+    return out
+
+
+def seen_free_volume(
+    hulls: list[Hull], view: View, rng: np.random.Generator, config: EvalConfig
+) -> float:
+    """Volume (m^3) of the union of `hulls` that the noise-free camera sees empty."""
+    if not hulls:
+        return 0.0
+    allv = np.vstack([h.vertices for h in hulls])
+    lo, hi = allv.min(axis=0), allv.max(axis=0)
+    box = float(np.prod(hi - lo))
+    if box <= 0:
+        return 0.0
+    x = lo + rng.random((config.n_volume_samples, 3)) * (hi - lo)
+    x = x[inside_any(hulls, x, tol_m=0.0)]
+    free = seen_free(view, x, config.seen_free_sigma)
+    return box * float(np.count_nonzero(free)) / config.n_volume_samples
+
+
+def cut_error(hulls: list[Hull], samples: np.ndarray, part: np.ndarray) -> float | None:
+    """95th-percentile distance (m) of mislabelled surface samples from the true part
+    boundary (module docstring); None when fewer hulls than true parts."""
+    n_parts = int(part.max()) + 1 if len(part) else 0
+    if len(hulls) < n_parts or n_parts < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    # deepest-inside hull per sample (largest negative plane distance)
+    depth = np.stack([-h.signed_distance_bound(samples) for h in hulls], axis=1)
+    win = np.argmax(depth, axis=1)
+    counts = np.zeros((len(hulls), n_parts), np.int64)
+    np.add.at(counts, (win, part), 1)
+    hull_part = np.argmax(counts, axis=1)
+    wrong = hull_part[win] != part
+    if not wrong.any():
+        return 0.0
+    dist = np.full(len(samples), np.inf)
+    for k in range(n_parts):
+        other = samples[part != k]
+        sel = wrong & (part == k)
+        if sel.any() and len(other):
+            dist[sel] = cKDTree(other).query(samples[sel], workers=1)[0]
+    return round(float(np.percentile(dist[wrong], 95)), 5)
 
 
 def evaluate_points(

@@ -23,6 +23,7 @@ import numpy as np
 from .camera import Camera
 from .completion import COMPLETION_METHODS, CompletionParams, complete_points
 from .errors import ConfigError, DataError
+from .freespace import FreeSpace, free_depth_image, pixel_mask
 from .hullops import bounded_hull
 from .hulls import Hull
 from .validate import check_choice, check_nonnegative, check_points, check_positive
@@ -150,6 +151,14 @@ class SegmentConfig:
     3 x 3 cm at 1 m: too small to split reliably, and it keeps clutter cheap)."""
     min_object_points: int = 10
     """Objects with fewer points are skipped (reported in `Decomposition.skipped`)."""
+    free_space_carving: bool = True
+    """With a depth image, "extrude" completion is bounded per point by the seen-free
+    space and grows into occluded (unknown) space (`completion.complete_carved`);
+    False restores the fixed rules (extrusion, drop when the lowest point is within
+    `ground_contact_m` of the support)."""
+    occluded_extent_factor: float = 1.0
+    """How far a part may be completed into occluded space across or toward the view,
+    in multiples of its visible extent (the free space usually stops it sooner)."""
 
     def __post_init__(self) -> None:
         from .validate import check_fields
@@ -209,6 +218,7 @@ class SegmentConfig:
             "silhouette_px",
             "min_part_fraction",
             "free_space_erode_px",
+            "occluded_extent_factor",
         ):
             check_nonnegative(getattr(self, name), f"segment {name}")
         if self.min_thickness_m > self.max_thickness_m:
@@ -227,6 +237,7 @@ class SegmentConfig:
             ground_contact_m=self.ground_contact_m,
             ground_below_m=self.ground_below_m,
             silhouette_px=self.silhouette_px,
+            occluded_extent_factor=self.occluded_extent_factor,
         )
 
 
@@ -318,6 +329,7 @@ def part_hull(
     extra_meta: dict,
     completed: np.ndarray | None = None,
     points: np.ndarray | None = None,
+    free: FreeSpace | None = None,
 ) -> Hull:
     """Hull of part k of `obj` (points `sel`): completion, margin, vertex cap, meta.
 
@@ -338,6 +350,13 @@ def part_hull(
             config.completion_params(),
             pixel_m,
             base_height_m=base,
+            free=free,
+            owner_id=obj.object,
+            own_part=(
+                None
+                if free is None
+                else pixel_mask(pix, camera.width, camera.height)
+            ),
         )
     else:
         info = {}
@@ -361,6 +380,23 @@ def part_hull(
         n_points=int(len(pts)),
         meta=meta,
     )
+
+
+def owner_image(objects: list[ObjectCloud], width: int, height: int) -> np.ndarray:
+    """(height, width) int32: object index + 1 of each pixel (0 none).
+
+    Object clouds are voxel-downsampled, so their pixels are sparse (about one per 2x2
+    block at 1 m); a 5x5 maximum filter closes the mask (and widens it by two pixels,
+    inside the free-space test's own min-filter band).
+    """
+    import cv2
+
+    img = np.zeros(width * height, dtype=np.float32)
+    for obj in objects:
+        pix = obj.pixel_index[(obj.pixel_index >= 0) & (obj.pixel_index < img.size)]
+        img[pix] = obj.object + 1
+    img = cv2.dilate(img.reshape(height, width), np.ones((5, 5), np.uint8))
+    return img.astype(np.int32)
 
 
 def _check_plane(support_plane: np.ndarray | None) -> np.ndarray | None:
@@ -411,6 +447,16 @@ def decompose_objects_labeled(
         else None
     )
     los = config.los_params()
+    space = None
+    if free is not None and config.free_space_carving:
+        space = FreeSpace(
+            free_depth_image(depth_m, int(config.free_space_erode_px)),
+            camera,
+            float(config.free_space_tol_m),
+            float(config.free_space_tol_sigma),
+            raw=np.nan_to_num(depth_m, nan=0.0, posinf=0.0).astype(np.float32),
+            owner=owner_image(objects, camera.width, camera.height),
+        )
     hulls: list[Hull] = []
     labels: dict[int, np.ndarray] = {}
     skipped: list[str] = []
@@ -448,6 +494,7 @@ def decompose_objects_labeled(
                     config,
                     {"convexity_rank": rank},
                     points=hull_pts,
+                    free=space,
                 )
             except DataError as exc:
                 lab[sel] = -1

@@ -1,0 +1,187 @@
+"""Seen-free space of one depth image: where the camera saw through, and how far a
+completion may go before it enters it.
+
+A Kinect pixel with a valid depth d says that the ray through it met nothing nearer
+than d: every point on that ray at depth z < d - band is empty ("seen free"). The band
+is the sensor's noise, `tol_m + tol_sigma * sigma_z(z)` (sigma_z of Nguyen et al. 2012,
+the same band as wcseg's line-of-sight test), and the depth image is first min-filtered
+over `erode_px` pixels (`wcseg.free_space_image`), so a point a pixel or two beside an
+object's silhouette is never called free because of silhouette rounding or mixed
+pixels (`free_depth_image`). Everything else is *unknown*: pixels without depth, points behind the measured
+surface (the object's own back, or an occluder's shadow), points outside the image.
+Hidden parts of objects may only lie in unknown space; completion (extrusion, drops to
+the support, growth into occluded regions) is therefore clipped per point at the first
+seen-free sample of its path (`FreeSpace.clip`). Paths that sweep sideways into occluded
+space also stop on a *seen surface of something else* (a sample within the band of the
+measured depth at a pixel that is not the object's own: the table next to an object's
+foot, a neighbour's face), since a surface the camera sees is not hidden space, and at
+pixels without depth outside the object's mask (mostly the IR projector's shadow: the
+camera sees that background, it is just not lit; documented limit: an object standing
+in another's projector shadow is not completed into it). Drops to the support ignore
+both rules, as the support is where they end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .noise import axial_sigma_m
+
+
+def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
+    """(h, w) float32: each valid pixel's depth replaced by the smallest *valid* depth
+    within (2r+1)^2 pixels; 0 where the pixel itself has no depth (unknown).
+
+    The min filter pulls an object's depth a few pixels over its silhouette (so a
+    point just beside it is never free), but unlike `wcseg.free_space_image` a missing
+    neighbour does not make a valid pixel unknown: Kinect frames have many isolated
+    holes, and spreading them would leave the space in front of most surfaces unknown.
+    """
+    import cv2
+
+    d = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0, posinf=0.0)
+    valid = d > 0
+    if erode_px > 0:
+        big = np.where(valid, d, np.float32(np.inf))
+        k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
+        d = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
+    return np.where(valid, d, 0.0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """The seen-free space of one frame.
+
+    depth : (h, w) float32 min-filtered depth in metres (0 = no return), the output of
+        `free_depth_image`, camera (optical) frame depth z.
+    camera : intrinsics and camera2world of the frame.
+    tol_m, tol_sigma : the noise band `tol_m + tol_sigma * sigma_z(z)`, metres.
+    """
+
+    depth: np.ndarray
+    camera: Camera
+    tol_m: float
+    tol_sigma: float
+    raw: np.ndarray | None = None
+    """(h, w) float32 unfiltered depth (metres) for the seen-surface test."""
+    owner: np.ndarray | None = None
+    """(h, w) int32 object id + 1 of each pixel (0 none), dilated over the object's
+    sparse pixels; with `raw`, what `clip(owner_id=...)` calls its own surface."""
+
+    def _project(self, x: np.ndarray):
+        cam = self.camera
+        r = cam.camera2world[:3, :3]
+        xc = (x - cam.camera2world[:3, 3]) @ r  # world -> optical frame (R^T (x - t))
+        z = xc[:, 2]
+        h, w = self.depth.shape
+        zs = np.where(z > 1e-6, z, 1e-6)
+        u = np.rint(cam.fx * xc[:, 0] / zs + cam.cx).astype(np.int64)
+        v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy).astype(np.int64)
+        ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        flat = np.clip(v, 0, h - 1) * w + np.clip(u, 0, w - 1)
+        band = self.tol_m + self.tol_sigma * axial_sigma_m(z)
+        return z, ok, flat, band
+
+    def blocked(
+        self,
+        points_world: np.ndarray,
+        owner_id: int | None,
+        own_part: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(n,) bool: where a completion path must stop.
+
+        Always at seen-free samples. With `owner_id` (object index) also on a seen
+        surface not of that object and at pixels without depth outside its mask.
+        With `own_part` ((h*w,) bool, the part's own dilated pixel mask) the pixels of
+        the part count as its own (`clip` then treats the path as a sweep).
+        """
+        x = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        z, ok, flat, band = self._project(x)
+        d = self.depth.reshape(-1).take(flat).astype(np.float64)
+        out = ok & (d > 0) & (d > z + band)
+        if owner_id is None or self.raw is None or self.owner is None:
+            return out
+        dr = self.raw.reshape(-1).take(flat).astype(np.float64)
+        mine = self.owner.reshape(-1).take(flat) == owner_id + 1
+        if own_part is not None:
+            # a sweep: beyond the part's own pixels it goes on only through space hidden
+            # behind something nearer (an occluder), never over seen surfaces or holes
+            mine = own_part.take(flat)
+            hidden = (dr > 0) & (dr < z - band)
+            return out | (ok & ~mine & ~hidden)
+        out |= ok & (dr > 0) & (np.abs(dr - z) <= band) & ~mine
+        # a pixel without depth beside an object is mostly the IR projector's shadow
+        # on the background (the camera sees that surface, unlit): no path enters it
+        out |= ok & (dr <= 0) & ~mine
+        return out
+
+    def free(self, points_world: np.ndarray) -> np.ndarray:
+        """(n,) bool: world points the camera saw to be empty (beyond the band)."""
+        return self.blocked(points_world, None)
+
+    def clip(
+        self,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        step_m: float,
+        owner_id: int | None = None,
+        own_part: np.ndarray | None = None,
+        max_steps: int = 96,
+        neutral_steps: int = 3,
+    ) -> np.ndarray:
+        """(n, 3) end points of the segments starts -> ends cut before free space
+        (and, with `owner_id` / `own_part`, where `blocked` says so).
+
+        Each segment is sampled every ~`step_m` (at most `max_steps` samples, the same
+        count for all segments of the call) and ends at its last sample before the
+        first seen-free one (its start when the first sample is free already; its end
+        when none is). One step of `step_m` is the resolution of the cut.
+        """
+        a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+        if len(a) == 0:
+            return b.copy()
+        length = float(np.linalg.norm(b - a, axis=1).max())
+        n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
+        t = np.arange(1, n + 1, dtype=np.float64) / n
+        x = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+        free = self.blocked(x.reshape(-1, 3), owner_id, own_part).reshape(len(a), n)
+        stay = np.zeros(len(a), dtype=bool)
+        if own_part is not None:
+            _, ok, flat, _ = self._project(x.reshape(-1, 3))
+            inside = (ok & own_part.take(flat)).reshape(len(a), n)
+            free |= inside & (np.arange(n) >= neutral_steps)[None, :]
+            first_block = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
+            # a sweep that never got behind an occluder does not move at all
+            occluded = ~free & ~inside
+            reached = np.where(occluded.any(axis=1), np.argmax(occluded, axis=1), n)
+            stay = reached >= first_block
+        first = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
+        keep = np.where(first > 0, t[np.maximum(first - 1, 0)], 0.0)
+        keep[stay] = 0.0
+        return a + keep[:, None] * (b - a)
+
+
+def pixel_mask(pixels: np.ndarray, width: int, height: int, grow_px: int = 2) -> np.ndarray:
+    """(height * width,) bool: the pixels of a (voxel-downsampled, so sparse) point set,
+    closed by a (2 grow_px + 1)^2 maximum filter on its bounding box."""
+    import cv2
+
+    out = np.zeros(width * height, dtype=bool)
+    pix = np.asarray(pixels, dtype=np.int64)
+    pix = pix[(pix >= 0) & (pix < out.size)]
+    if len(pix) == 0:
+        return out
+    v, u = np.divmod(pix, width)
+    v0, v1 = max(int(v.min()) - grow_px, 0), min(int(v.max()) + grow_px + 1, height)
+    u0, u1 = max(int(u.min()) - grow_px, 0), min(int(u.max()) + grow_px + 1, width)
+    crop = np.zeros((v1 - v0, u1 - u0), np.uint8)
+    crop[v - v0, u - u0] = 1
+    k = np.ones((2 * grow_px + 1, 2 * grow_px + 1), np.uint8)
+    crop = cv2.dilate(crop, k)
+    img = out.reshape(height, width)
+    img[v0:v1, u0:u1] = crop.astype(bool)
+    return out

@@ -1,0 +1,147 @@
+"""Seen-free space and the carved (occlusion-aware) completion, on constructed frames.
+
+A camera at 0.5 m above the world origin looks horizontally along world +x (optical
+z -> world x, optical y (down) -> world -z): every case below has its free and hidden
+space known exactly from the depth image; "depth" is the optical z = world x.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinect2hull.camera import Camera
+from kinect2hull.completion import CompletionParams, complete_points
+from kinect2hull.freespace import FreeSpace, free_depth_image, pixel_mask
+
+W, H, F = 160, 120, 130.0
+
+
+C2W = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.5], [0, 0, 0, 1.0]]
+)
+
+
+def _camera() -> Camera:
+    return Camera(
+        width=W, height=H, fx=F, fy=F, cx=(W - 1) / 2, cy=(H - 1) / 2,
+        depth_scale=1000.0, depth_trunc_m=4.0, camera2world=C2W,
+    )
+
+
+def _space(depth: np.ndarray, owner=None) -> FreeSpace:
+    return FreeSpace(
+        free_depth_image(depth, 2), _camera(), 0.006, 3.0,
+        raw=depth.astype(np.float32), owner=owner,
+    )
+
+
+def _at(u: float, v: float, z: float) -> np.ndarray:
+    """World point of pixel (u, v) at depth z."""
+    opt = np.array([(u - (W - 1) / 2) * z / F, (v - (H - 1) / 2) * z / F, z])
+    return C2W[:3, :3] @ opt + C2W[:3, 3]
+
+
+def test_free_in_front_of_a_wall_unknown_behind_and_in_holes():
+    depth = np.full((H, W), 2.0)
+    depth[:, :20] = 0.0  # no returns on the left
+    fs = _space(depth)
+    pts = np.array(
+        [_at(80, 60, 1.0), _at(80, 60, 1.99), _at(80, 60, 2.5), _at(5, 60, 1.0)]
+    )
+    # in front (free); within the noise band (surface); behind (hidden); no depth
+    assert fs.free(pts).tolist() == [True, False, False, False]
+    # outside the image is unknown, and so is anything behind the camera
+    assert not fs.free(np.array([[1.0, 10.0, 0.5], [-1.0, 0.0, 0.5]])).any()
+
+
+def test_min_filter_keeps_points_beside_a_silhouette_unknown():
+    depth = np.full((H, W), 2.0)
+    depth[40:80, 60:100] = 1.0  # a near patch
+    fs = _space(depth)
+    # one pixel outside the patch at the patch's depth: not free (min filter);
+    # five pixels outside: free
+    near = _at(101, 60, 1.0 + 0.02)
+    far = _at(105, 60, 1.0 + 0.02)
+    assert fs.free(np.array([near, far])).tolist() == [False, True]
+
+
+def test_clip_stops_before_free_space():
+    depth = np.full((H, W), 2.0)
+    fs = _space(depth)
+    a = np.array([_at(80, 60, 2.1)])  # hidden behind the wall
+    b = np.array([_at(80, 60, 1.8)])  # in front of it
+    end = fs.clip(a, b, step_m=0.005)[0][0]  # world x = depth
+    band = 0.006 + 3.0 * (0.0012 + 0.0019 * (2.0 - 0.4) ** 2)
+    # the cut lies within one step of the wall's near noise band
+    assert 2.0 - band - 0.006 <= end <= 2.0 - band + 0.006
+    # a segment that stays hidden is not cut
+    c = np.array([_at(80, 60, 3.0)])
+    assert np.allclose(fs.clip(a, c, step_m=0.005), c)
+
+
+def _patch(u0, u1, v0, v1, z):
+    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    return np.stack([_at(u, v, z) for u, v in zip(uu.ravel(), vv.ravel())])
+
+
+def test_sweep_goes_behind_an_occluder_not_over_seen_background():
+    """A part whose left side is hidden behind a nearer occluder is completed behind
+    it (as far as the occluder's shadow reaches), not past its seen right edge."""
+    depth = np.full((H, W), 3.0)
+    depth[30:90, 60:100] = 1.5  # the part, seen
+    depth[30:90, 30:60] = 1.0  # an occluder in front of its left side
+    owner = np.zeros((H, W), np.int32)
+    owner[30:90, 60:100] = 1
+    owner[30:90, 30:60] = 2
+    fs = _space(depth, owner)
+    pts = _patch(60, 100, 30, 90, 1.5)
+    cam = _camera()
+    u, v, _ = cam.project((pts - C2W[:3, 3]) @ C2W[:3, :3])
+    pix = (np.rint(v) * W + np.rint(u)).astype(np.int64)
+    own = pixel_mask(pix, W, H)
+    left = C2W[:3, 0] * -1.0  # image left, world +y
+    step = 1.5 / F  # one pixel at the part's depth, as the completion uses
+    ends = fs.clip(pts, pts + 0.5 * left, step, owner_id=0, own_part=own)
+    moved = np.linalg.norm(ends - pts, axis=1)
+    # the occluder's shadow at z = 1.5 ends at u = 30 (x = -0.577 m): the sweep gets
+    # there from the part's left edge (x = -0.23 m), minus the band, and no further
+    y_left_shadow = _at(30, 60, 1.5) @ left
+    reach = (ends @ left).max()
+    assert y_left_shadow - 0.03 <= reach <= y_left_shadow + 0.01
+    # seen background on the right: a rightward sweep never moves a point
+    right = fs.clip(pts, pts - 0.5 * left, step, owner_id=0, own_part=own)
+    assert np.allclose(right, pts)
+    assert moved.max() > 0.25
+
+
+def _carved(depth, pts, plane=None, owner=None, own=None, **kw):
+    p = CompletionParams(
+        method="extrude", depth_factor=1.05, min_thickness_m=0.01,
+        max_thickness_m=0.3, ground_contact_m=0.02, ground_below_m=0.002,
+        silhouette_px=1.25, **kw,
+    )
+    fs = _space(depth, owner)
+    return complete_points(
+        pts, C2W[:3, 3], plane, p, pixel_m=1.0 / F,
+        free=fs, owner_id=0 if owner is not None else None, own_part=own,
+    )
+
+
+def test_hidden_bottom_reaches_the_support_only_when_hidden():
+    """A part floats 20 cm above the support (z = 0, the camera 0.5 m above it, its
+    bottom at v ~ 67): with an occluder in front of the space below it, its completion
+    drops to the support; with that space seen empty (the support seen under it), it
+    does not."""
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    pts = _patch(70, 90, 40, 54, 1.0)  # z from about 0.65 to 0.54
+    assert (pts[:, 2] > 0.2).all()
+    depth = np.full((H, W), 1.2)
+    depth[40:54, 70:90] = 1.0
+    v_table = 59 + int(np.ceil(0.5 * F / 1.2))  # the support seen from there down
+    depth[v_table:, :] = 1.2
+    hidden = depth.copy()
+    hidden[54:v_table, 60:100] = 0.8  # an occluder in front of the gap below
+    seen, info_seen = _carved(depth, pts, plane)
+    dropped, info_drop = _carved(hidden, pts, plane)
+    assert info_drop["completion_dropped_to_plane"] and dropped[:, 2].min() <= 0.0
+    assert not info_seen["completion_dropped_to_plane"] and seen[:, 2].min() > 0.2

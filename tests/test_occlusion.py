@@ -1,0 +1,71 @@
+"""Occlusion-aware completion on a rendered ground-truth scene (issue 11).
+
+The named `occluder` layout puts a box in front of a cylinder and a bottle so that it
+hides their lower halves (bottoms included) from the camera. With free-space carving
+the cylinder's hull reaches the table and covers its hidden part; with the fixed rules
+(carving off) the same segmentation leaves part of it uncovered.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinect2hull import pipeline
+from kinect2hull.config import FilterConfig, IngestConfig
+from kinect2hull.evaluate import EvalConfig, TrueObject, evaluate_hulls
+from kinect2hull.exchange.scene_json import read_scene
+from kinect2hull.filters import filter_cloud
+from kinect2hull.segment import ObjectCloud, SegmentConfig, decompose_objects
+from kinect2hull.synth import SynthConfig
+
+
+@pytest.fixture(scope="module")
+def occluder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("occluder")
+    pipeline.run_synth(out, SynthConfig(), 0, 1, layout="occluder")
+    cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
+    res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
+    objs = [
+        ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
+        for k, o in enumerate(res.objects)
+    ]
+    gt, _ = read_scene(out / "scene.json")
+    truth = [
+        TrueObject(o.name, o.vertices, o.faces, kind=o.kind, volume_m3=o.volume_m3)
+        for o in gt
+    ]
+    return cloud, res, objs, truth
+
+
+def _rows(frame, carve: bool):
+    cloud, res, objs, truth = frame
+    hulls = decompose_objects(
+        objs,
+        cloud.camera,
+        cloud.depth_m,
+        res.support_plane,
+        SegmentConfig(free_space_carving=carve),
+        np.random.default_rng(0),
+    )
+    r = evaluate_hulls(
+        hulls,
+        truth,
+        np.random.default_rng(0),
+        EvalConfig(n_surface_samples=5000, n_volume_samples=20000, n_recall_samples=5000),
+        support_plane=res.support_plane,
+    )
+    return {o["name"]: o for o in r["objects"]}, r, hulls
+
+
+def test_cylinder_behind_an_occluder_reaches_the_table_and_its_back(occluder):
+    rows, r, hulls = _rows(occluder, carve=True)
+    cyl = rows["cylinder"]
+    assert cyl["coverage"] >= 0.99 and cyl["volume_recall"] >= 0.99
+    mine = [h for h in hulls if h.id in cyl["hull_ids"]]
+    assert min(float(h.vertices[:, 2].min()) for h in mine) <= 0.005  # to the table
+    assert r["phantom_hulls"] == 0
+    assert r["support_penetration_m"] <= 0.003
+    # the fixed rules do not get there on the same segmentation
+    old, _, _ = _rows(occluder, carve=False)
+    assert old["cylinder"]["coverage"] < cyl["coverage"]
