@@ -5,9 +5,9 @@ A Kinect pixel with a valid depth d says that the ray through it met nothing nea
 than d: every point on that ray at depth z < d - band is empty ("seen free"). The band
 is the sensor's noise, `tol_m + tol_sigma * sigma_z(z)` (sigma_z of Nguyen et al. 2012,
 the same band as wcseg's line-of-sight test), and the depth image is first min-filtered
-over `erode_px` pixels (`wcseg.free_space_image`), so a point a pixel or two beside an
+over `erode_px` pixels (`free_depth_image`), so a point a pixel or two beside an
 object's silhouette is never called free because of silhouette rounding or mixed
-pixels (`free_depth_image`). Everything else is *unknown*: pixels without depth, points behind the measured
+pixels. Everything else is *unknown*: pixels without depth, points behind the measured
 surface (the object's own back, or an occluder's shadow), points outside the image.
 Hidden parts of objects may only lie in unknown space; completion (extrusion, drops to
 the support, growth into occluded regions) is therefore clipped per point at the first
@@ -165,7 +165,9 @@ class FreeSpace:
         return a + keep[:, None] * (b - a)
 
 
-def pixel_mask(pixels: np.ndarray, width: int, height: int, grow_px: int = 2) -> np.ndarray:
+def pixel_mask(
+    pixels: np.ndarray, width: int, height: int, grow_px: int = 2
+) -> np.ndarray:
     """(height * width,) bool: the pixels of a (voxel-downsampled, so sparse) point set,
     closed by a (2 grow_px + 1)^2 maximum filter on its bounding box."""
     import cv2

@@ -23,15 +23,26 @@ C2W = np.array(
 
 def _camera() -> Camera:
     return Camera(
-        width=W, height=H, fx=F, fy=F, cx=(W - 1) / 2, cy=(H - 1) / 2,
-        depth_scale=1000.0, depth_trunc_m=4.0, camera2world=C2W,
+        width=W,
+        height=H,
+        fx=F,
+        fy=F,
+        cx=(W - 1) / 2,
+        cy=(H - 1) / 2,
+        depth_scale=1000.0,
+        depth_trunc_m=4.0,
+        camera2world=C2W,
     )
 
 
 def _space(depth: np.ndarray, owner=None) -> FreeSpace:
     return FreeSpace(
-        free_depth_image(depth, 2), _camera(), 0.006, 3.0,
-        raw=depth.astype(np.float32), owner=owner,
+        free_depth_image(depth, 2),
+        _camera(),
+        0.006,
+        3.0,
+        raw=depth.astype(np.float32),
+        owner=owner,
     )
 
 
@@ -81,7 +92,7 @@ def test_clip_stops_before_free_space():
 
 def _patch(u0, u1, v0, v1, z):
     uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
-    return np.stack([_at(u, v, z) for u, v in zip(uu.ravel(), vv.ravel())])
+    return np.stack([_at(u, v, z) for u, v in zip(uu.ravel(), vv.ravel(), strict=True)])
 
 
 def test_sweep_goes_behind_an_occluder_not_over_seen_background():
@@ -116,14 +127,25 @@ def test_sweep_goes_behind_an_occluder_not_over_seen_background():
 
 def _carved(depth, pts, plane=None, owner=None, own=None, **kw):
     p = CompletionParams(
-        method="extrude", depth_factor=1.05, min_thickness_m=0.01,
-        max_thickness_m=0.3, ground_contact_m=0.02, ground_below_m=0.002,
-        silhouette_px=1.25, **kw,
+        method="extrude",
+        depth_factor=1.05,
+        min_thickness_m=0.01,
+        max_thickness_m=0.3,
+        ground_contact_m=0.02,
+        ground_below_m=0.002,
+        silhouette_px=1.25,
+        **kw,
     )
     fs = _space(depth, owner)
     return complete_points(
-        pts, C2W[:3, 3], plane, p, pixel_m=1.0 / F,
-        free=fs, owner_id=0 if owner is not None else None, own_part=own,
+        pts,
+        C2W[:3, 3],
+        plane,
+        p,
+        pixel_m=1.0 / F,
+        free=fs,
+        owner_id=0 if owner is not None else None,
+        own_part=own,
     )
 
 
