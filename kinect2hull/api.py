@@ -145,7 +145,10 @@ def load_hulls(path: str | Path) -> HullSet:
         if not p.is_file():
             raise DataError(f"{path}: folder holds no hulls.json")
     hulls, doc = read_hulls(p)
-    return HullSet(tuple(hulls), frame=str(doc.get("frame", "world")))
+    from .exchange.hulls_json import planes_from_doc
+
+    planes = planes_from_doc(doc, str(p))
+    return HullSet(tuple(hulls), planes, frame=str(doc.get("frame", "world")))
 
 
 def save_hulls(path: str | Path, hulls: Sequence[Hull], fmt: str | None = None) -> Path:
@@ -169,7 +172,7 @@ def save_hulls(path: str | Path, hulls: Sequence[Hull], fmt: str | None = None) 
     extra = {}
     if fmt == "json" and isinstance(hulls, HullSet) and hulls.frame != "world":
         extra["frame"] = hulls.frame  # the file says which frame it is in
-    write_hull_file(path, list(hulls), fmt, **extra)
+    write_hull_file(path, list(hulls), fmt, planes=getattr(hulls, "planes", ()), **extra)
     return path
 
 

@@ -53,6 +53,16 @@ def _robot(name: str, q_text: str | None, base_text: str | None):
     return geo.capsules, geo.radii, geo.points, cap_labels, pt_labels
 
 
+def _mounted(name: str, q_text: str | None) -> np.ndarray:
+    """(capsules,), (points,) bool: robot primitives on its base and shoulder links."""
+    from ..robots import collision_geometry, get_robot
+
+    model = get_robot(name)
+    q = parse_floats(q_text, model.n_joints, "--q")
+    geo = collision_geometry(model, np.array(q))
+    return np.isin(geo.capsule_link, (0, 1)), np.isin(geo.point_link, (0, 1))
+
+
 def _fmt(v: np.ndarray) -> str:
     return "(" + ", ".join(f"{x:+.6f}" for x in v) + ")"
 
@@ -131,7 +141,10 @@ def check_cmd(
     if as_json:
         opts_of(ctx).json = True
     activation_m = check_nonnegative(activation_m, "--activation-m")
-    hull_list, _ = read_hulls(hulls)
+    hull_list, doc = read_hulls(hulls)
+    from ..exchange.hulls_json import planes_from_doc
+
+    plane_list = planes_from_doc(doc, str(hulls))
     caps_list, cap_r_list, cap_labels = [], [], []
     pts_list, pt_r_list, pt_labels = [], [], []
     if points_file is not None:
@@ -186,6 +199,36 @@ def check_cmd(
                 "collides": bool(res.colliding[i, j]),
             }
         )
+    if plane_list:
+        from ..collision.plane_pairs import plane_pairs
+
+        # a robot's base and shoulder sit on the support: not checked against planes
+        exclude = np.zeros(len(labels), dtype=bool)
+        if robot is not None:
+            on_caps, on_pts = _mounted(robot, q_text)
+            exclude[len(cap_labels) - len(rcl) : len(cap_labels)] = on_caps
+            exclude[len(labels) - len(rpl) :] = on_pts
+        for pp in plane_pairs(
+            plane_list,
+            np.concatenate(caps_list) if caps_list else None,
+            np.concatenate(cap_r_list) if cap_r_list else None,
+            np.concatenate(pts_list) if pts_list else None,
+            np.concatenate(pt_r_list) if pt_r_list else None,
+            activation_m,
+            exclude,
+        ):
+            pairs.append(
+                {
+                    "primitive": labels[pp.primitive],
+                    "hull": plane_list[pp.plane].id,
+                    "plane_kind": plane_list[pp.plane].kind,
+                    "distance_m": pp.distance_m,
+                    "point_robot": pp.point_robot.tolist(),
+                    "point_hull": pp.point_plane.tolist(),
+                    "normal": pp.normal.tolist(),
+                    "collides": pp.distance_m <= 0.0,
+                }
+            )
     pairs.sort(key=lambda p: (p["distance_m"], p["primitive"], p["hull"]))
     colliding = [p for p in pairs if p["collides"]]
     summary = {
@@ -194,6 +237,7 @@ def check_cmd(
         "activation_m": activation_m,
         "n_primitives": len(labels),
         "n_hulls": len(hs),
+        "n_planes": len(plane_list),
         "n_pairs_reported": len(pairs),
         "n_colliding": len(colliding),
         "clear": not colliding,
@@ -206,7 +250,9 @@ def check_cmd(
         for p in pairs
     ]
     lines.append(
-        f"{len(labels)} primitive(s) x {len(hs)} hull(s): {len(pairs)} pair(s) within "
+        f"{len(labels)} primitive(s) x {len(hs)} hull(s)"
+        + (f" + {len(plane_list)} plane(s)" if plane_list else "")
+        + f": {len(pairs)} pair(s) within "
         f"{activation_m:g} m, {len(colliding)} colliding"
     )
     emit(ctx, summary, "\n".join(lines))

@@ -56,9 +56,13 @@ def export_cmd(
     """Write the hull set HULLS (hulls.json) in another format."""
     hs, doc = read_hulls(hulls, repair=repair)
     out = out or hulls.with_suffix(SUFFIX[fmt])
-    extra = {k: v for k, v in doc.items() if k not in ("schema", "frame", "units")}
+    from ..exchange.hulls_json import planes_from_doc
+
+    planes = planes_from_doc(doc, str(hulls))
+    skip = ("schema", "frame", "units", "planes")
+    extra = {k: v for k, v in doc.items() if k not in skip}
     written = write_hull_file(
-        out, hs, fmt, group=group, **(extra if fmt == "json" else {})
+        out, hs, fmt, group=group, planes=planes, **(extra if fmt == "json" else {})
     )
     emit(
         ctx,

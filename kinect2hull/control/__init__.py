@@ -21,6 +21,7 @@ from .interface import (
     Environment,
     HalfSpace,
     VirtualZone,
+    half_spaces,
     table,
     upright_zone,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "ControlOutputs",
     "Environment",
     "HalfSpace",
+    "half_spaces",
     "VirtualZone",
     "controller",
     "make_params",

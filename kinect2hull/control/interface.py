@@ -38,12 +38,17 @@ class HalfSpace:
     exclude_links : link indices (0 = base) never checked against it (e.g. the base
         and shoulder of an arm mounted on the table).
     name : label used in the per-cycle report.
+    polygon : (k, 3) convex polygon on the plane bounding it (a wall, a table top of
+        hulls.json's "planes"), or None for an infinite plane. A bounded plane limits
+        only points whose projection lies within the polygon grown by the activation
+        distance.
     """
 
     normal: np.ndarray
     offset_m: float
     exclude_links: tuple[int, ...] = ()
     name: str = "plane"
+    polygon: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = _frozen(self.normal, (3,), "HalfSpace.normal")
@@ -52,6 +57,37 @@ class HalfSpace:
             raise ValueError("HalfSpace.normal: must be non-zero")
         object.__setattr__(self, "normal", _frozen(n / norm))
         object.__setattr__(self, "offset_m", float(self.offset_m) / norm)
+        if self.polygon is not None:
+            poly = _frozen(np.asarray(self.polygon, dtype=np.float64).reshape(-1, 3))
+            if len(poly) < 3:
+                raise ValueError("HalfSpace.polygon: needs at least 3 vertices")
+            object.__setattr__(self, "polygon", poly)
+
+    def in_bounds(self, points: np.ndarray, margin_m: float) -> np.ndarray:
+        """(n,) bool: points whose projection lies within the polygon grown by
+        margin_m (all True for an infinite plane)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.polygon is None:
+            return np.ones(len(pts), dtype=bool)
+        from ..hulls import polygon_edge_distance
+
+        return polygon_edge_distance(self.polygon, self.normal, pts) <= margin_m
+
+
+def half_spaces(planes, exclude_links: tuple[int, ...] = (0, 1)) -> tuple[HalfSpace, ...]:
+    """HalfSpaces of planar obstacles (`kinect2hull.hulls.PlanarObstacle`, e.g. a
+    HullSet's `planes`), bounded by their polygons and named by their ids; the base and
+    shoulder links (mounted on the support) are excluded as for `table`."""
+    return tuple(
+        HalfSpace(
+            np.asarray(p.normal, dtype=np.float64),
+            float(p.offset),
+            tuple(exclude_links),
+            str(p.id),
+            np.asarray(p.polygon, dtype=np.float64),
+        )
+        for p in planes
+    )
 
 
 def table(height_m: float = 0.0, exclude_links: tuple[int, ...] = (0, 1)) -> HalfSpace:

@@ -296,6 +296,8 @@ def gather(
         # one row per end is exact and also holds when the capsule turns
         d_end = ends @ plane.normal + plane.offset_m - tb.end_radii
         d_end[tb.excluded_ends(plane.exclude_links)] = np.inf
+        if plane.polygon is not None:  # bounded: only over its polygon (+ activation)
+            d_end[~plane.in_bounds(ends, gm)] = np.inf
         if d_end.size:
             dm_plane = float(d_end.min())
             if dm_plane < min_d:

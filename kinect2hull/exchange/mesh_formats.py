@@ -18,6 +18,11 @@
 - GLB: a trimesh scene with one node per hull (viewers).
 - JSON: `hulls_json.write_hulls` (the native format).
 
+Planar obstacles (walls, floors, table tops of hulls.json's "planes") become thin boxes
+in MJCF (one box geom each) and URDF (one link with a box each): the rectangle around
+the plane's polygon, `PLANE_BOX_THICKNESS_M` thick, behind the surface (on the inside
+side, `normal . x + offset <= 0`), so its front face is the measured surface.
+
 File and element names are the hull ids made safe (`[A-Za-z0-9_.-]`) and unique
 (case-insensitively, so no two STL files collide on any file system). All coordinates
 are world frame, metres. Every file is written atomically.
@@ -31,7 +36,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from ..hulls import Hull
+from ..hulls import Hull, PlanarObstacle
 from ..validate import check_choice
 from .atomic import write_atomic, write_bytes_atomic, write_text_atomic
 from .hulls_json import write_hulls
@@ -39,6 +44,66 @@ from .hulls_json import write_hulls
 FORMATS = ("json", "obj", "mjcf", "urdf", "glb", "moveit-scene")
 #: how URDF links and MoveIt collision objects group the hulls
 GROUPS = ("hull", "object")
+
+#: Thickness of the box a planar obstacle is exported as: thin against a room, thick
+#: enough for physics engines' contact margins (MuJoCo's default 1 mm, Bullet's 4 cm is
+#: for dynamic bodies; these are static).
+PLANE_BOX_THICKNESS_M = 0.02
+
+
+def plane_box(p: PlanarObstacle, thickness_m: float = PLANE_BOX_THICKNESS_M):
+    """(centre (3,), rotation (3, 3) box axes as columns, half extents (3,)) of the thin
+    box of a planar obstacle: the rectangle around its polygon along the polygon's
+    principal axes, with the box's z axis the plane normal, lying behind the surface."""
+    n = np.asarray(p.normal, dtype=np.float64)
+    poly = np.asarray(p.polygon, dtype=np.float64).reshape(-1, 3)
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    uv = np.stack([poly @ a, poly @ b], axis=1)
+    c = uv.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((uv - c).T) if len(uv) > 2 else np.eye(2))
+    e1 = v[:, 1] if v[0, 1] >= 0 or abs(v[0, 1]) < 1e-12 else -v[:, 1]
+    e2 = np.array([-e1[1], e1[0]])
+    r = (uv - c) @ np.stack([e1, e2], axis=1)
+    lo, hi = r.min(axis=0), r.max(axis=0)
+    mid = c + ((lo + hi) / 2) @ np.stack([e1, e2])
+    x = e1[0] * a + e1[1] * b
+    y = e2[0] * a + e2[1] * b
+    on_plane = mid[0] * a + mid[1] * b - float(p.offset) * n
+    centre = on_plane - n * (thickness_m / 2)
+    rot = np.stack([x, y, n], axis=1)
+    half = np.array([(hi - lo)[0] / 2, (hi - lo)[1] / 2, thickness_m / 2])
+    return centre, rot, np.maximum(half, 1e-4)
+
+
+def _quat_wxyz(rot: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(rot).as_quat()
+    return np.array([w, x, y, z])
+
+
+def _rpy(rot: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rot).as_euler("xyz")  # URDF: fixed-axis roll, pitch, yaw
+
+
+def _plane_geoms_mjcf(planes, rgba: str = "0.6 0.6 0.6 0.3") -> list[str]:
+    out = []
+    names = safe_names([p.id for p in planes])
+    for p, name in zip(planes, names, strict=True):
+        c, rot, half = plane_box(p)
+        out.append(
+            f'      <geom name={quoteattr(name)} type="box" '
+            f'size="{" ".join(_num(v) for v in half)}" '
+            f'pos="{" ".join(_num(v) for v in c)}" '
+            f'quat="{" ".join(_num(v) for v in _quat_wxyz(rot))}" '
+            f'rgba="{rgba}" contype="1" conaffinity="1"/>'
+        )
+    return out
+
 
 # 1e-9 m, as hulls.json: far below sensor precision, byte-stable across platforms
 _FMT = "{:.9f}"
@@ -106,9 +171,13 @@ def mtl_text(hulls: list[Hull]) -> str:
 
 
 def mjcf_text(
-    hulls: list[Hull], model: str = "kinect2hull_obstacles", rgba: str = "0.8 0.3 0.2 0.5"
+    hulls: list[Hull],
+    model: str = "kinect2hull_obstacles",
+    rgba: str = "0.8 0.3 0.2 0.5",
+    planes: tuple | list = (),
 ) -> str:
-    """MJCF text: one mesh asset (inline vertices) and one geom per hull."""
+    """MJCF text: one mesh asset (inline vertices) and one geom per hull, one box geom
+    per planar obstacle."""
     assets, geoms = [], []
     for h, name in zip(hulls, safe_names([h.id for h in hulls]), strict=True):
         vert = " ".join(_num(c) for c in h.vertices.reshape(-1))
@@ -129,6 +198,7 @@ def mjcf_text(
                 "  <worldbody>",
                 '    <body name="obstacles">',
                 *geoms,
+                *_plane_geoms_mjcf(planes),
                 "    </body>",
                 "  </worldbody>",
                 "</mujoco>",
@@ -170,10 +240,11 @@ def urdf_text(
     mesh_dir: str,
     name: str = "kinect2hull_obstacles",
     group: str = "hull",
+    planes: tuple | list = (),
 ) -> str:
     """URDF text: root link `world_root` and one link per hull (or per object), each
     fixed to the root, with a zero-mass inertial and one collision + visual per hull
-    STL (`<mesh_dir>/<safe hull id>.stl`)."""
+    STL (`<mesh_dir>/<safe hull id>.stl`); one link with a box per planar obstacle."""
     files = safe_names([h.id for h in hulls])
     rgb = object_rgb(np.array([h.object for h in hulls]))
     body = [
@@ -201,6 +272,28 @@ def urdf_text(
                 "</collision>"
             )
         body += [
+            "  </link>",
+            f'  <joint name={quoteattr(link + "_fixed")} type="fixed">'
+            f'<parent link="world_root"/><child link={quoteattr(link)}/>'
+            '<origin xyz="0 0 0" rpy="0 0 0"/></joint>',
+        ]
+    used = {link for link, _ in _link_groups(hulls, group)} | {"world_root"}
+    pnames = safe_names([p.id for p in planes])
+    for p, link in zip(planes, pnames, strict=True):
+        while link in used:
+            link += "_plane"
+        used.add(link)
+        c, rot, half = plane_box(p)
+        org = (
+            f'<origin xyz="{" ".join(_num(v) for v in c)}" '
+            f'rpy="{" ".join(_num(v) for v in _rpy(rot))}"/>'
+        )
+        geom = f'<geometry><box size="{" ".join(_num(2 * v) for v in half)}"/></geometry>'
+        body += [
+            f"  <link name={quoteattr(link)}>",
+            _STATIC_INERTIAL,
+            f"    <visual name={quoteattr(p.id)}>{org}{geom}</visual>",
+            f"    <collision name={quoteattr(p.id)}>{org}{geom}</collision>",
             "  </link>",
             f'  <joint name={quoteattr(link + "_fixed")} type="fixed">'
             f'<parent link="world_root"/><child link={quoteattr(link)}/>'
@@ -256,11 +349,18 @@ def glb_bytes(hulls: list[Hull]) -> bytes:
 
 
 def write_hull_file(
-    path: str | Path, hulls: list[Hull], fmt: str, group: str = "hull", **extra
+    path: str | Path,
+    hulls: list[Hull],
+    fmt: str,
+    group: str = "hull",
+    planes: tuple | list = (),
+    **extra,
 ) -> list[Path]:
     """Write `hulls` to `path` in format `fmt`; returns every file written.
 
     group : "hull" or "object", how URDF links and MoveIt objects group the hulls.
+    planes : planar obstacles, written by json (as they are), mjcf and urdf (thin
+        boxes); the other formats hold hulls only.
     """
     path = Path(path)
     hulls = list(hulls)
@@ -268,12 +368,12 @@ def write_hull_file(
         raise DataError(f"{path}: no hulls to export")
     check_choice(group, GROUPS, "--group")
     if fmt == "json":
-        return [write_hulls(path, hulls, **extra)]
+        return [write_hulls(path, hulls, planes, **extra)]
     if fmt == "obj":
         mtl = write_text_atomic(path.with_suffix(".mtl"), mtl_text(hulls))
         return [write_text_atomic(path, obj_text(hulls, mtllib=mtl.name)), mtl]
     if fmt == "mjcf":
-        return [write_text_atomic(path, mjcf_text(hulls))]
+        return [write_text_atomic(path, mjcf_text(hulls, planes=planes))]
     if fmt == "urdf":
         mesh_dir = f"{path.stem}_meshes"
         written = []
@@ -281,7 +381,11 @@ def write_hull_file(
             written.append(
                 write_bytes_atomic(path.parent / mesh_dir / f"{fn}.stl", _stl_bytes(h))
             )
-        written.append(write_text_atomic(path, urdf_text(hulls, mesh_dir, group=group)))
+        written.append(
+            write_text_atomic(
+                path, urdf_text(hulls, mesh_dir, group=group, planes=planes)
+            )
+        )
         return written
     if fmt == "moveit-scene":
         return [write_text_atomic(path, moveit_scene_text(hulls, group=group))]
@@ -307,7 +411,7 @@ def export_hulls(hulls_path: str | Path, fmt: str, out_dir: str | Path) -> Path:
 
     Returns the main file (the URDF for "urdf"; its STL files sit beside it).
     """
-    from .hulls_json import read_hulls
+    from .hulls_json import planes_from_doc, read_hulls
 
     if fmt not in FORMATS:
         raise ConfigError(
@@ -317,6 +421,8 @@ def export_hulls(hulls_path: str | Path, fmt: str, out_dir: str | Path) -> Path:
     out = Path(out_dir) / f"{Path(hulls_path).stem}{SUFFIX[fmt]}"
     if fmt == "json" and out.resolve() == Path(hulls_path).resolve():
         return out
-    extra = {k: v for k, v in doc.items() if k not in ("schema", "frame", "units")}
-    write_hull_file(out, hulls, fmt, **(extra if fmt == "json" else {}))
+    planes = planes_from_doc(doc, str(hulls_path))
+    skip = ("schema", "frame", "units", "planes")
+    extra = {k: v for k, v in doc.items() if k not in skip}
+    write_hull_file(out, hulls, fmt, planes=planes, **(extra if fmt == "json" else {}))
     return out
