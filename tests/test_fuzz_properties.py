@@ -262,3 +262,33 @@ def test_cli_option_values_never_crash_and_never_write(opt, value):
         assert "Traceback" not in text and "internal error" not in text, text
         assert (out / "objects.npz").read_bytes() == b"old"
         assert sorted(p.name for p in out.iterdir()) == ["objects.npz"]
+
+
+# ---------------------------------------------------------------- recipes
+
+RECIPE_KEYS = [("filter", f.name) for f in dataclasses.fields(FilterConfig)] + [
+    ("segment", "tau"), ("segment", "method"), ("replay", "demo"),
+    ("replay", "controllers"), ("replay", "gifs"), ("output", "preview"),
+    ("ingest", "depth_scale"), ("filterx", "a"), ("filter", "voxel_sise_m"),
+]  # fmt: skip
+
+
+@FAST
+@given(st.sampled_from(RECIPE_KEYS), ANY_TOML)
+def test_recipes_load_or_fail_with_a_config_error(tmp_path, table_key, value):
+    from kinect2hull.recipe import load_recipe
+
+    table, key = table_key
+    p = tmp_path / "r.toml"
+    p.write_text(
+        f'[input]\nframe = "f"\n[{table}]\n{key} = {json.dumps(value)}\n'
+    )
+    try:
+        r = load_recipe(p)
+    except ConfigError as exc:
+        assert str(p) in str(exc)
+        return
+    if table == "filter":
+        assert getattr(r.filter, key) is not None
+    if table == "replay":
+        assert set(r.extra["replay"]) == {key}

@@ -90,6 +90,8 @@ def read_cloud(path: str | Path) -> RawCloud:
             )
         except (ValueError, IndexError):
             raise DataError(f"{path}: PCD WIDTH/HEIGHT/POINTS are not integers") from None
+        if w < 0 or h < 1:
+            raise DataError(f"{path}: PCD WIDTH {w} / HEIGHT {h} must be >= 0 / >= 1")
         if w * h != npts:
             raise DataError(f"{path}: PCD WIDTH*HEIGHT = {w * h} but POINTS = {npts}")
         grid = (h, w) if h > 1 else None
