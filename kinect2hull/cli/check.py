@@ -13,7 +13,7 @@ from ..errors import CollisionFound, ConfigError
 from ..exchange.hulls_json import read_hulls
 from ..exchange.points_file import read_points
 from ..validate import check_nonnegative, parse_floats
-from . import emit, main, opts_of
+from . import emit, main
 
 
 def _spheres(texts: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +116,6 @@ def _fmt(v: np.ndarray) -> str:
     show_default=True,
     help="Report pairs closer than this (metres); farther pairs are skipped.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Same as the global --json.")
 @click.pass_context
 def check_cmd(
     ctx: click.Context,
@@ -129,7 +128,6 @@ def check_cmd(
     base_text: str | None,
     backend: str,
     activation_m: float,
-    as_json: bool,
 ) -> None:
     """Signed distances from points, spheres, capsules or a robot to the hulls HULLS
     (hulls.json): per pair within --activation-m, the distance (negative: overlap by
@@ -138,8 +136,6 @@ def check_cmd(
     Exit codes: 0 nothing collides, 4 something collides, 1 unreadable input,
     2 bad option.
     """
-    if as_json:
-        opts_of(ctx).json = True
     activation_m = check_nonnegative(activation_m, "--activation-m")
     hull_list, doc = read_hulls(hulls)
     from ..exchange.hulls_json import planes_from_doc

@@ -4,7 +4,7 @@
 When bars show: stderr is a terminal, and neither -q nor --json was given (a --json
 run is read by a program; its stderr is usually a log). The environment variable
 KINECT2HULL_PROGRESS=always|never overrides the terminal test (always: still not with
--q). Bars have an ETA when the total is known; they never go to stdout.
+-q or --json). Bars have an ETA when the total is known; they never go to stdout.
 """
 
 from __future__ import annotations
@@ -15,14 +15,14 @@ import sys
 
 def bars_enabled(quiet: bool, as_json: bool) -> bool:
     """Whether a command shows progress bars (see the module docstring)."""
-    if quiet:
+    if quiet or as_json:
         return False
     mode = os.environ.get("KINECT2HULL_PROGRESS", "auto").strip().lower()
     if mode == "never":
         return False
     if mode == "always":
         return True
-    return not as_json and sys.stderr.isatty()
+    return sys.stderr.isatty()
 
 
 def tqdm_sink(desc: str, total: int | None, unit: str):
