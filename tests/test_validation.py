@@ -395,10 +395,28 @@ def test_thin_hull_query_agrees_with_single_pair_gjk(thick):
 
 
 def test_check_reports_no_collision_near_a_thin_hull(tmp_path):
-    h = hull_from_points(_thin_tetra(1e-4), "thin", 0)
-    p = write_hulls(tmp_path / "hulls.json", [h])
-    res = run("check", p, "--sphere", "0.1,-0.14,0.00005,0.01")
-    assert res.exit_code == 0, res.stderr
+    # the case: a 0.2 m wide, 2 nm thick tetrahedron written with its 4 exact
+    # facet planes; spheres 0.3 m from its centre in 12 directions (exit 4 before)
+    from scipy.spatial import ConvexHull
+
+    from kinect2hull.exchange.hulls_json import SCHEMA
+
+    v = _thin_tetra(2e-9)
+    ch = ConvexHull(v)
+    faces = ch.simplices.copy()
+    n = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+    inward = np.einsum("ij,ij->i", n, v[faces[:, 0]] - v.mean(axis=0)) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    hull = {"id": "thin", "object": 0, "vertices": v.tolist(),
+            "faces": faces.tolist(), "planes": ch.equations.tolist()}  # fmt: skip
+    p = tmp_path / "hulls.json"
+    p.write_text(json.dumps({"schema": SCHEMA, "frame": "world", "units": "m",
+                             "hulls": [hull]}))  # fmt: skip
+    c = v[:3].mean(axis=0)
+    for a in np.linspace(0, 2 * np.pi, 12, endpoint=False):
+        x, y = c[0] + 0.3 * np.cos(a), c[1] + 0.3 * np.sin(a)
+        res = run("check", p, "--sphere", f"{x},{y},1e-9,0.01")
+        assert res.exit_code == 0, (a, res.stderr)
 
 
 def test_fcl_accepts_what_gjk_accepts_with_finite_normals():
