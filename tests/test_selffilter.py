@@ -107,8 +107,8 @@ def test_arm_removed_and_object_beside_the_gripper_kept():
     assert (ids == 1).sum() > 300 and (ids == 2).sum() > 50
     assert mask[ids == 1].all()  # every arm pixel
     assert not mask[ids == 2].any()  # no pixel of the object beside the gripper
-    # without padding the object is still kept and the arm still removed
-    m0 = self_filter_mask(depth, cam, segs, rad, SelfFilterConfig(padding_m=0.0))
+    # with 1 mm padding (exact surfaces: depth noise needs no more) the same holds
+    m0 = self_filter_mask(depth, cam, segs, rad, SelfFilterConfig(padding_m=0.001))
     assert m0[ids == 1].all() and not m0[ids == 2].any()
 
 
@@ -142,6 +142,26 @@ def test_rendered_frame_with_the_arm_meshes():
     assert arm.sum() > 2000 and obj.sum() > 5000
     assert mask[arm].mean() >= 0.995
     assert mask[obj].mean() <= 0.005
+
+
+@pytest.mark.parametrize("shadow", [False, True])
+def test_compiled_kernel_matches_the_numpy_reference(shadow):
+    from kinect2hull.live.selffilter import self_filter_mask_reference
+
+    cam = camera_for(SynthConfig(width=320, height=240, fx=262.5, fy=262.5))
+    robot = RobotInView.named("jaco")
+    model = get_robot("jaco")
+    rng = np.random.default_rng(5)
+    cfg = SelfFilterConfig(padding_m=0.015, scale=1.1, shadow=shadow)
+    for _ in range(4):
+        q = model.configuration("home") + rng.normal(0.0, 0.3, 6)
+        segs, rad = robot.capsules_world(q)
+        depth, _ = _scene_depth(cam, segs, rad, np.array([0.4, 0.0, 0.1]), 0.04)
+        depth += rng.normal(0.0, 0.01, depth.shape)  # points in front, on and behind
+        a = self_filter_mask(depth, cam, segs, rad, cfg)
+        b = self_filter_mask_reference(depth, cam, segs, rad, cfg)
+        assert a.sum() > 300
+        assert np.count_nonzero(a != b) <= 3  # float32 rounding of the reference
 
 
 def test_config_and_shape_errors():

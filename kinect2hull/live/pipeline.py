@@ -29,7 +29,7 @@ from ..config import FilterConfig
 from ..errors import DataError
 from ..segment import SegmentConfig
 from .incremental import IncrementalConfig, IncrementalState, update
-from .plane import PlaneState, PlaneTrackConfig, above_plane_mask, track_plane
+from .plane import PlaneState, PlaneTrackConfig, track_plane
 from .selffilter import SelfFilterConfig
 
 log = logging.getLogger("kinect2hull")
@@ -92,6 +92,22 @@ class PrepareState:
     plane: PlaneState = field(default_factory=PlaneState)
 
 
+_NR_CACHE: dict[bytes, np.ndarray] = {}
+
+
+def _plane_rays(cam, rays: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(h*w,) n.r per pixel ray for the plane normal n, cached while the plane and the
+    camera stay (the tracked plane changes only when re-fitted)."""
+    key = plane.tobytes() + cam.camera2world.tobytes() + bytes(str(rays.shape), "ascii")
+    nr = _NR_CACHE.get(key)
+    if nr is None:
+        nr = rays @ plane[:3]
+        if len(_NR_CACHE) > 4:
+            _NR_CACHE.clear()
+        _NR_CACHE[key] = nr
+    return nr
+
+
 def prepare(
     frame, robot, state: PrepareState, cfg: LiveConfig
 ) -> tuple[Prepared, PrepareState]:
@@ -145,12 +161,20 @@ def prepare(
         plane, pstate, refit = track_plane(
             gp, state.plane, fcfg, cfg.plane, rng, cam.center_world
         )
-    pix = np.flatnonzero(flat > 0)
+    # above the plane per pixel without back-projecting every pixel: a point is
+    # c + z r (c the optical centre, r the pixel's world ray), so its signed distance
+    # is (n.c + d) + z (n.r); only the pixels above are back-projected
+    if plane is not None:
+        nr = _plane_rays(cam, rays, plane)
+        sd = flat * nr
+        sd += float(plane[:3] @ cam.center_world + plane[3])
+        clear = max(fcfg.plane_threshold_m, fcfg.plane_clearance_m)
+        pix = np.flatnonzero((flat > 0) & (sd > clear))
+    else:
+        pix = np.flatnonzero(flat > 0)
     pts = np.take(rays, pix, axis=0)
     pts *= flat[pix, None]
     pts += cam.center_world
-    keep = above_plane_mask(pts, plane, fcfg)
-    pts, pix = pts[keep], pix[keep]
     t3 = time.perf_counter()
     tm["plane_ms"] = 1e3 * (t3 - t2)
     objects: list[tuple[np.ndarray, np.ndarray]] = []
@@ -219,6 +243,9 @@ def warm_up(cfg: LiveConfig) -> None:
     z = np.full((240, 320), 1.2)
     z[100:140, 140:180] = 1.1  # a 17 cm box, 10 cm high, on the table
     raw = np.round(z * 1000).astype(np.uint16)
+    from .selffilter import self_filter_mask
+
+    self_filter_mask(z, cam, np.array([[[0.0, 0.0, 0.1], [0.1, 0.0, 0.1]]]), [0.05])
     try:
         prep, _ = prepare(Frame(0, 0.0, time.time(), raw, cam), None, PrepareState(),
                           replace(cfg, keep_truth=False))  # fmt: skip

@@ -66,6 +66,34 @@ def _window(
     return v0, v1, u0, u1
 
 
+def windows_of(camera: Camera, segs: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(k, 4) int64 pixel windows v0, v1, u0, u1 of k capsules (camera frame), all
+    at once (same bounds as `_window`); v1 <= v0 for a capsule that cannot be seen."""
+    segs = np.asarray(segs, dtype=np.float64).reshape(-1, 2, 3)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1, 1)
+    h, w = camera.height, camera.width
+    zs = segs[:, :, 2]
+    zmin = zs.min(axis=1, keepdims=True) - r
+    zmax = zs.max(axis=1, keepdims=True) + r
+    near = np.maximum(zs - r, _BEHIND_M)  # (k, 2) nearest depth of each end ball
+    xs, ys = segs[:, :, 0], segs[:, :, 1]
+    cand_u, cand_v = [], []
+    for zz in (near, np.maximum(zs, _BEHIND_M)):
+        for s in (-1.0, 1.0):
+            cand_u.append(camera.fx * (xs + s * r) / zz + camera.cx)
+            cand_v.append(camera.fy * (ys + s * r) / zz + camera.cy)
+    cu, cv = np.concatenate(cand_u, axis=1), np.concatenate(cand_v, axis=1)
+    u0 = np.clip(np.floor(cu.min(axis=1)) - 1, 0, w)
+    u1 = np.clip(np.ceil(cu.max(axis=1)) + 2, 0, w)
+    v0 = np.clip(np.floor(cv.min(axis=1)) - 1, 0, h)
+    v1 = np.clip(np.ceil(cv.max(axis=1)) + 2, 0, h)
+    win = np.stack([v0, v1, u0, u1], axis=1).astype(np.int64)
+    full = (zmin[:, 0] <= _BEHIND_M) & (zmax[:, 0] > _BEHIND_M)
+    win[full] = (0, h, 0, w)
+    win[zmax[:, 0] <= _BEHIND_M] = (0, 0, 0, 0)
+    return win
+
+
 def _ball(dd, da, aa, r2):
     """Entry/exit t of rays t d through the ball |x - a| <= r (dd = d.d, da = d.a)."""
     disc = da * da - dd * (aa - r2)

@@ -8,9 +8,9 @@ ray cast into the image (`render.cast_capsules`, only on each capsule's pixel wi
 A pixel is removed when
 
 - its measured point lies inside a padded capsule (entry <= z <= exit: "model"), or
-- its ray passes through the unpadded capsule and it measures at or behind the padded
-  entry ("shadow": the camera cannot see through the arm, so such a return is a mixed
-  pixel or multipath, never a surface).
+- with `shadow`, its ray passes through the unpadded capsule and it measures at or
+  behind the padded entry ("shadow": for exact link geometry such a return is a mixed
+  pixel or multipath; for capsules it can be real scene, so it is off by default).
 
 Pixels in front of the padded arm (something between camera and robot) are kept, and
 so are pixels seen past the padding ring beside the arm (the real scene right next to
@@ -39,8 +39,13 @@ class SelfFilterConfig:
     """Added to every capsule radius (MoveIt depth self-filter default 1 cm)."""
     scale: float = 1.0
     """Size factor of every capsule (radius and length), MoveIt default 1.0."""
-    shadow: bool = True
-    """Also remove returns behind the unpadded arm (mixed pixels and multipath)."""
+    shadow: bool = False
+    """Also remove returns behind the unpadded capsule (MoveIt's "shadow" label). Off
+    by default: capsules are fatter than the link meshes, so the scene seen past a
+    thin link but inside its capsule's silhouette is real; measured on the synthetic
+    JACO, the shadow rule removed up to 10 % of an object's pixels behind the hand
+    (bench/live.py). Mixed pixels at the arm's silhouette go with the flying-pixel
+    filter instead."""
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.padding_m) and self.padding_m >= 0):
@@ -80,6 +85,42 @@ def padded(
 
 
 def self_filter_mask(
+    depth_m: np.ndarray,
+    camera: Camera,
+    segments_world: np.ndarray,
+    radii: np.ndarray,
+    cfg: SelfFilterConfig = SelfFilterConfig(),
+) -> np.ndarray:
+    """(h, w) bool: the pixels of `depth_m` (metres, 0 = none) that belong to the robot.
+
+    segments_world : (k, 2, 3) capsule segment ends, metres, world frame.
+    radii : (k,) capsule radii, metres (before scale and padding).
+    Compiled kernel (`_mask_kernel`); `self_filter_mask_reference` is the numpy
+    version it is checked against.
+    """
+    from ._mask_kernel import robot_mask_kernel
+    from .render import windows_of
+
+    z = np.asarray(depth_m)
+    if z.shape != (camera.height, camera.width):
+        raise ValueError(
+            f"depth_m: shape {z.shape} does not match the camera "
+            f"({camera.height}, {camera.width})"
+        )
+    w2c = camera.world2camera
+    seg_cam = np.asarray(segments_world, dtype=np.float64) @ w2c[:3, :3].T + w2c[:3, 3]
+    ps, pr = padded(seg_cam, radii, cfg)
+    core_r = cfg.scale * np.asarray(radii, dtype=np.float64)
+    out = np.zeros(z.shape, dtype=bool)
+    robot_mask_kernel(
+        np.ascontiguousarray(z, dtype=np.float64), camera.fx, camera.fy, camera.cx,
+        camera.cy, np.ascontiguousarray(ps), np.ascontiguousarray(pr, dtype=np.float64),
+        core_r, windows_of(camera, ps, pr), bool(cfg.shadow), out,
+    )  # fmt: skip
+    return out
+
+
+def self_filter_mask_reference(
     depth_m: np.ndarray,
     camera: Camera,
     segments_world: np.ndarray,
