@@ -24,9 +24,11 @@ class IngestConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, "ingest", {"depth_scale": GT0})
-        if self.intrinsics is not None and min(self.intrinsics[:2]) <= 0:
+        k = self.intrinsics
+        if k is not None and (min(k[:2]) <= 0 or min(k[2:]) < 0):
             raise ConfigError(
-                f"ingest intrinsics: fx and fy must be > 0, got {self.intrinsics!r}"
+                f"ingest intrinsics: fx, fy must be > 0 and cx, cy >= 0 (pixels), got "
+                f"{list(k)}"
             )
 
 
