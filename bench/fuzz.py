@@ -94,8 +94,14 @@ def make_seeds(d: Path) -> dict:
         hull_from_points(box + 0.4, "obj1-p0", 1),
     ]
     hpath = write_hulls(d / "hulls.json", hulls)
+    import open3d as o3d
+
+    pc = o3d.geometry.PointCloud()
+    pc.points = o3d.utility.Vector3dVector(pts)
+    o3d.io.write_point_cloud(str(d / "c.pcd"), pc, write_ascii=False, compressed=True)
     return {"frame": frame, "camera": cam, "points": pts, "hulls": json.loads(
-        hpath.read_text()), "hulls_path": hpath}  # fmt: skip
+        hpath.read_text()), "hulls_path": hpath,
+        "compressed_pcd": (d / "c.pcd").read_bytes()}  # fmt: skip
 
 
 def ascii_ply(pts: np.ndarray) -> str:
@@ -204,11 +210,32 @@ def cloud_cases(rng, seeds, d: Path, n: int) -> list[Case]:
     cases = []
     for i in range(n):
         pts = seeds["points"] + rng.normal(0, 1e-3, seeds["points"].shape)
-        fmt = ["ply_ascii", "ply_binary", "pcd_ascii", "pcd_binary"][i % 4]
+        fmt = ["ply_ascii", "ply_binary", "pcd_ascii", "pcd_binary", "pcd_compressed"][
+            i % 5
+        ]
         r = int(rng.integers(8))
         valid, expect = False, DATA
         ext = ".ply" if fmt.startswith("ply") else ".pcd"
-        if fmt.endswith("ascii"):
+        if fmt == "pcd_compressed":
+            data = seeds["compressed_pcd"]
+            start = data.index(b"binary_compressed\n") + len(b"binary_compressed\n")
+            if r <= 2:
+                data = data[: len(data) - int(rng.integers(1, len(data) - start))]
+                what = "truncated compressed data"
+            elif r <= 4:
+                k = len(seeds["points"]) + int(rng.choice([-1, 1, 7]))
+                data = data.replace(
+                    f"POINTS {len(seeds['points'])}\n".encode(), f"POINTS {k}\n".encode()
+                ).replace(b"WIDTH 60\n", f"WIDTH {k}\n".encode())
+                what = "POINTS changed"
+            elif r <= 6:
+                b = bytearray(data)
+                word = int(rng.integers(1, 10**6)).to_bytes(4, "little")
+                b[start + 4 : start + 8] = word
+                data, what = bytes(b), "uncompressed size word changed"
+            else:
+                valid, expect, what = True, OK, "valid compressed cloud"
+        elif fmt.endswith("ascii"):
             text = ascii_ply(pts) if ext == ".ply" else pcd(pts, "ascii").decode()
             lines = text.split("\n")
             first = next(k for k, ln in enumerate(lines) if ln.startswith(
