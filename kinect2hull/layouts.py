@@ -80,7 +80,8 @@ class LayoutConfig:
     """Smallest horizontal gap between the footprints of different objects (touching
     objects are the two-part kinds, whose contacts are known)."""
     ring_min_m: float = 0.9
-    """Camera horizontal distance from the layout centre, lower bound."""
+    """Camera distance from the layout centre (along its line of sight), lower bound:
+    a Kinect 0.9-1.6 m from what it looks at, like the sample scan's 1.2 m."""
     ring_max_m: float = 1.6
     """... upper bound."""
     elevation_min_deg: float = 25.0
@@ -252,8 +253,9 @@ def _random_eye(rng, cfg: LayoutConfig, target) -> tuple[float, float, float]:
     az = np.arctan2(-target[1], -target[0]) + rng.uniform(side, 2 * np.pi - side)
     ring = rng.uniform(cfg.ring_min_m, cfg.ring_max_m)
     elev = np.deg2rad(rng.uniform(cfg.elevation_min_deg, cfg.elevation_max_deg))
-    return (float(target[0] + ring * np.cos(az)), float(target[1] + ring * np.sin(az)),
-            float(target[2] + ring * np.tan(elev)))  # fmt: skip
+    flat = ring * np.cos(elev)
+    return (float(target[0] + flat * np.cos(az)), float(target[1] + flat * np.sin(az)),
+            float(target[2] + ring * np.sin(elev)))  # fmt: skip
 
 
 def check_camera(eye, target, cfg: LayoutConfig):

@@ -75,9 +75,10 @@ def test_random_layouts_in_reach_on_table_camera_in_range(layouts):
         objs = lay.scene.objects
         assert 1 <= len(objs) <= 5
         eye = np.array(lay.eye_m)
-        ring = np.hypot(*(eye[:2] - np.array(lay.target_m[:2])))
+        flat = np.hypot(*(eye[:2] - np.array(lay.target_m[:2])))
+        ring = np.linalg.norm(eye - np.array(lay.target_m))
         assert cfg.ring_min_m - 1e-9 <= ring <= cfg.ring_max_m + 1e-9
-        elev = np.degrees(np.arctan2(eye[2] - lay.target_m[2], ring))
+        elev = np.degrees(np.arctan2(eye[2] - lay.target_m[2], flat))
         assert 25.0 - 1e-6 <= elev <= 60.0 + 1e-6
         for o in objs:
             kinds.add(o.kind)

@@ -56,6 +56,7 @@ _LAZY_COMMANDS: dict[str, tuple[str, str]] = {
     "experiment": ("experiment", "The thesis's controller comparison on a UR5."),
     "twin-arms": ("twin_arms", "Two robots with the Virtual Hindrance Robot."),
     "live": ("live", "Depth stream -> self-filter -> incremental hulls -> ZeroMQ."),
+    "view": ("view", "Look at a result in the browser (cloud, hulls, replay)."),
 }
 
 
