@@ -37,7 +37,7 @@ log = logging.getLogger("kinect2hull")
 
 ENGINES = ("local", "dask")
 FRAME_HULLS = "frame_hulls.json"
-_DOC_KEYS = ("schema", "frame", "units", "ids", "frame_id")
+_DOC_KEYS = ("schema", "frame", "units", "ids", "frame_id", "planes")
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ def process_frame(task: dict) -> dict:
     """Run scan-to-hulls on one frame (in a worker process). Never raises: failures come
     back as {"status": "failed", "error": one line}."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from .exchange.hulls_json import read_hulls, write_hulls
+    from .exchange.hulls_json import planes_from_doc, read_hulls, write_hulls
     from .pipeline import FrameInput, scan_to_hulls
     from .segment import SegmentConfig
 
@@ -138,9 +138,9 @@ def process_frame(task: dict) -> dict:
             )
             hulls, meta = read_hulls(tmp / FRAME_HULLS)
             extra = {k: v for k, v in meta.items() if k not in _DOC_KEYS}
-            write_hulls(
-                tmp / "hulls.json", hulls, **extra, frame_id=fid, ids="frame-local"
-            )
+            planes = planes_from_doc(meta, str(tmp / FRAME_HULLS))
+            local = {"frame_id": fid, "ids": "frame-local"}
+            write_hulls(tmp / "hulls.json", hulls, planes, **extra, **local)
             row = {
                 "frame_id": fid,
                 "status": "ok",
@@ -268,7 +268,7 @@ def run_batch(
     progress: Callable[[int, int, dict], None] | None = None,
 ) -> dict:
     """Process every frame of a sequence; returns the summary (also OUT/summary.json)."""
-    from .exchange.hulls_json import read_hulls, write_hulls
+    from .exchange.hulls_json import planes_from_doc, read_hulls, write_hulls
     from .tracking import assign_ids
 
     if cfg.engine not in ENGINES:
@@ -368,6 +368,7 @@ def run_batch(
         write_hulls(
             out_dir / "frames" / fid / "hulls.json",
             stable,
+            planes_from_doc(meta, fid),
             **extra,
             frame_id=fid,
             ids="tracked",

@@ -167,7 +167,7 @@ def _finish_manifest(m: Manifest, out_dir: Path, written: list[Path]) -> Path:
 def _empty_scene(where: Any, exc: NoObjectsError, require_objects: bool) -> str:
     """The warning for an empty scene, or the error when objects are required."""
     if require_objects:
-        raise DataError(f"{where}: {exc} (--require-objects)") from None
+        raise DataError(f"{where}: empty scene, {exc} (--require-objects)") from None
     msg = f"{where}: empty scene, {exc}; writing an empty hull set"
     log.warning("warning: %s", msg)
     return msg
@@ -400,8 +400,12 @@ def scan_to_hulls(
     extra_manifest: dict | None = None,
     require_objects: bool = False,
     write_dir: Path | None = None,
+    robot_filter=None,
 ) -> dict:
     """All stages in memory: frame -> objects.ply, hulls.json, preview.png, manifest.
+
+    `robot_filter` (Cloud -> (Cloud, n removed), e.g. a partial of
+    `live.selffilter.remove_robot`) removes the robot's own points after ingest.
 
     The files go into `write_dir` when given (the caller owns the output set and will
     swap it in as `out_dir`), else into an `output_set(out_dir)` of their own. The
@@ -424,6 +428,7 @@ def scan_to_hulls(
                 extra_manifest,
                 require_objects,
                 write_dir=tmp,
+                robot_filter=robot_filter,
             )
     m = _manifest(command, seed, inp)
     m.config = {
@@ -435,6 +440,8 @@ def scan_to_hulls(
     with m.stage("ingest") as rec:
         cloud = load_frame(inp, icfg)
         rec["points"] = len(cloud.points_world)
+        if robot_filter is not None:
+            cloud, rec["robot_points_removed"] = robot_filter(cloud)
     n_pts, t_s = len(cloud.points_world), m.stages[-1]["seconds"]
     log.info("ingest: %d points (%.3f s)", n_pts, t_s)
     with m.stage("filter") as rec:
