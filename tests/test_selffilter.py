@@ -172,3 +172,36 @@ def test_config_and_shape_errors():
     cam = _cam()
     with pytest.raises(ValueError, match="does not match the camera"):
         self_filter_mask(np.zeros((10, 10)), cam, np.zeros((1, 2, 3)), np.ones(1))
+
+
+def test_scan_to_hulls_with_the_robot_has_no_arm_hull(tmp_path):
+    """Offline: `scan-to-hulls --robot jaco --q ...` on a frame with the arm in view."""
+    import json
+    import subprocess
+    import sys
+
+    from kinect2hull.exchange.camera_json import write_camera
+    from kinect2hull.exchange.hulls_json import read_hulls
+    from kinect2hull.exchange.images import write_depth_png
+    from kinect2hull.live.run import arm_phantoms
+    from kinect2hull.live.scene import LiveScene, LiveSceneConfig
+
+    robot = RobotInView.named("jaco")
+    scene = LiveScene(LiveSceneConfig(scenario="box-bottle-static"), robot=robot)
+    q = get_robot("jaco").configuration("home")
+    r = scene.render(0.0, q, np.random.default_rng(0))
+    write_depth_png(tmp_path / "f" / "depth.png", r.depth_raw)
+    write_camera(tmp_path / "f" / "camera.json", r.camera)
+    qs = ",".join(f"{v:.9f}" for v in q)
+    counts = {}
+    for name, extra in (("plain", []), ("robot", ["--robot", "jaco", "--q", qs])):
+        p = subprocess.run(
+            [sys.executable, "-m", "kinect2hull", "--json", "scan-to-hulls",
+             str(tmp_path / "f"), "-o", str(tmp_path / name), "--no-preview", *extra],
+            capture_output=True, text=True, timeout=240,
+        )  # fmt: skip
+        assert p.returncode == 0, p.stderr
+        hulls, _ = read_hulls(tmp_path / name / "hulls.json")
+        counts[name] = (json.loads(p.stdout)["objects"], arm_phantoms(hulls, robot, q))
+    assert counts["plain"][1] >= 1  # without the filter the arm becomes an obstacle
+    assert counts["robot"] == (len(scene.scene.objects), 0)

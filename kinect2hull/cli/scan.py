@@ -166,6 +166,14 @@ def segment_cmd(ctx, objects, out, preview, require_objects, **kwargs):
     help="Write preview.png (labels on the depth image and a 3-D view).",
 )
 @_require_objects
+@click.option("--robot", type=click.Choice(("jaco", "ur5")), default=None,
+              help="Remove this robot's own pixels (needs --q).")  # fmt: skip
+@click.option("--q", "robot_q", default=None, metavar="Q1,...,Q6",
+              help="Joint values (rad) of --robot in this frame.")  # fmt: skip
+@click.option("--robot-base", "robot_base", default=None, metavar="X,Y,Z",
+              help="--robot base position in the world frame (m).")  # fmt: skip
+@click.option("--robot-padding-m", type=float, default=0.01, show_default=True,
+              help="Self-filter padding added to the robot's link capsules.")  # fmt: skip
 @bag_options(with_selector=True)
 @config_options(IngestConfig)
 @config_options(FilterConfig)
@@ -173,8 +181,9 @@ def segment_cmd(ctx, objects, out, preview, require_objects, **kwargs):
 @seed_option
 @click.pass_context
 def scan_to_hulls_cmd(
-    ctx, frame, depth, color, camera, out, preview, require_objects, **kwargs
-):
+    ctx, frame, depth, color, camera, out, preview, require_objects, robot, robot_q,
+    robot_base, robot_padding_m, **kwargs
+):  # fmt: skip
     """Run ingest, filter and segment on one frame: OUT/hulls.json, objects.ply, manifest.
 
     FRAME is a folder holding depth.png|tif|pgm, camera.json and optionally color.png,
@@ -206,8 +215,37 @@ def scan_to_hulls_cmd(
         opts_of(ctx).seed,
         preview,
         require_objects=require_objects,
-    )
+        robot_filter=_robot_filter(robot, robot_q, robot_base, robot_padding_m),
+        extra_manifest=None if robot is None else {"robot_filter": {
+            "robot": robot, "q": robot_q, "base": robot_base,
+            "padding_m": robot_padding_m, "scale": 1.0}},
+    )  # fmt: skip
     emit(ctx, s, _scan_text(s))
+
+
+def _robot_filter(robot, q_text, base_text, padding_m):
+    """The self-filter of `scan-to-hulls --robot` (None without --robot)."""
+    if robot is None:
+        if q_text or base_text:
+            raise ConfigError("--q/--robot-base: only meaningful with --robot")
+        return None
+    import functools
+
+    import numpy as np
+
+    from ..live.selffilter import RobotInView, SelfFilterConfig, remove_robot
+    from ..validate import parse_floats
+
+    if not q_text:
+        raise ConfigError(f"--q: joint values are required with --robot {robot}")
+    base = None
+    if base_text:
+        base = np.eye(4)
+        base[:3, 3] = parse_floats(base_text, 3, "--robot-base")
+    rv = RobotInView.named(robot, base)
+    q = parse_floats(q_text, rv.model.n_joints, "--q")
+    cfg = SelfFilterConfig(padding_m=padding_m)
+    return functools.partial(remove_robot, robot=rv, q=np.array(q), cfg=cfg)
 
 
 def _scan_text(s: dict) -> str:

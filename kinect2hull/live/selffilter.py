@@ -167,3 +167,33 @@ def self_filter_mask_reference(
             hit |= valid & np.isfinite(sub) & (zw >= t_in)
         removed[v0:v1, u0:u1] |= hit
     return removed
+
+
+def remove_robot(cloud, robot: RobotInView, q: Any, cfg: SelfFilterConfig):
+    """(the Cloud without the robot's points, how many were removed), offline.
+
+    Organised clouds use the depth-image filter (`self_filter_mask`); unorganised
+    ones drop the points inside the padded capsules.
+    """
+    from ..ingest import Cloud
+    from ..robots.capsules import distance_to_segments
+
+    segs, rad = robot.capsules_world(q)
+    if (
+        cloud.depth_m is not None
+        and len(cloud.pixel_index)
+        and cloud.pixel_index.min() >= 0
+    ):
+        mask = self_filter_mask(cloud.depth_m, cloud.camera, segs, rad, cfg)
+        drop = mask.reshape(-1)[cloud.pixel_index]
+        depth = np.where(mask, 0.0, cloud.depth_m)
+    else:
+        ps, pr = padded(segs, rad, cfg)
+        d = distance_to_segments(cloud.points_world, ps[:, 0], ps[:, 1]) - pr[None, :]
+        drop = (d <= 0).any(axis=1)
+        depth = cloud.depth_m
+    keep = np.flatnonzero(~drop)
+    sub = cloud.subset(keep)
+    return Cloud(sub.points_world, sub.pixel_index, sub.colors, depth, sub.camera), int(
+        drop.sum()
+    )
