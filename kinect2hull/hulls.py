@@ -236,12 +236,15 @@ def polygon_edge_distance(
 ) -> np.ndarray:
     """(n,) max over the edges of a convex planar polygon of the in-plane distance of
     each point's projection beyond the edge (<= 0 inside; > 0 outside, a lower bound of
-    the distance to the polygon that is exact next to an edge)."""
+    the distance to the polygon that is exact next to an edge). Either winding works."""
     poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 3)
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     nrm = np.asarray(normal, dtype=np.float64)
     if len(poly) < 3:
         return np.full(len(pts), np.inf)
+    area_vec = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)  # Newell
+    if area_vec @ nrm < 0:
+        poly = poly[::-1]
     edges = np.roll(poly, -1, axis=0) - poly
     outward = np.cross(edges, nrm)  # counter-clockwise about nrm: points outward
     ln = np.linalg.norm(outward, axis=1)

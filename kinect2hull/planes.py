@@ -385,16 +385,8 @@ def detect_planes(
             }
         )
     # support choice among the large horizontal planes facing up
-    for f in found:
-        f["area"] = float(eff_area(f["n"])[f["inl"]].sum())
-    ups = [f for f in found if f["facing_up"] and f["area"] >= params.min_area_m2]
-    floor = max(ups, key=lambda f: f["cam_height"]) if ups else None
-    tables = []
-    rest = ~np.any([f["inl"] for f in found], axis=0) if found else np.ones(n_pts, bool)
-    for f in ups:
-        if f is floor or floor["cam_height"] - f["cam_height"] < TABLE_MIN_HEIGHT_M:
-            continue
-        patches = _patches(
+    for f in found:  # connected patches: a slice through walls and clutter has none
+        f["patches"] = _patches(
             np.flatnonzero(f["inl"]),
             eff_area(f["n"]),
             components,
@@ -403,9 +395,15 @@ def detect_planes(
             f["n"],
             f["d"],
         )
-        if not patches:
+        f["area"] = float(eff_area(f["n"])[f["inl"]].sum())
+    ups = [f for f in found if f["facing_up"] and f["patches"]]
+    floor = max(ups, key=lambda f: f["cam_height"]) if ups else None
+    tables = []
+    rest = ~np.any([f["inl"] for f in found], axis=0) if found else np.ones(n_pts, bool)
+    for f in ups:
+        if f is floor or floor["cam_height"] - f["cam_height"] < TABLE_MIN_HEIGHT_M:
             continue
-        f["patch"] = patches[0]  # a table is one connected top
+        f["patch"] = f["patches"][0]  # a table is one connected top
         poly, _ = plane_polygon(pts[f["patch"]], f["n"], f["d"])
         if len(poly) < 3:
             continue
@@ -498,18 +496,19 @@ def detect_planes(
             inl = inl & ~claimed  # other tops at the table's height: tables
         if not find_structures:
             continue
-        for patch in _patches(
-            np.flatnonzero(inl), eff_area(n), components, params.min_area_m2, pts, n, d
-        ):
+        patches = f["patches"]
+        if f is support:  # its top is claimed: other tops at its height
+            patches = _patches(
+                np.flatnonzero(inl), eff_area(n), components, params.min_area_m2, pts, n, d
+            )
+        for patch in patches:
             kind = "table" if f["facing_up"] else "structure"
             add(n, d, patch, patch, kind, len(patch), dict(meta, claim="band"))
     # other planes: walls and large structures, by RANSAC on what is left
     if find_structures:
         from .filters import fit_plane_ransac
 
-        pool = (
-            ~claimed & ~np.any([f["inl"] for f in found], axis=0) if found else ~claimed
-        )
+        pool = ~claimed
         tries = 0
         while len(planes) < params.max_planes and tries < 2 * params.max_planes:
             tries += 1
