@@ -336,6 +336,18 @@ def _dup_id(h):
     h[1]["id"] = h[0]["id"]
 
 
+def _string_coordinate(h):
+    h[0]["vertices"][0][0] = "0"  # numpy would silently read it as 0.0
+
+
+def _flat_vertex_list(h):
+    h[0]["vertices"] = [x for v in h[0]["vertices"] for x in v]
+
+
+def _bool_object(h):
+    h[0]["object"] = True
+
+
 @pytest.mark.parametrize(
     "edit, match",
     [
@@ -345,6 +357,9 @@ def _dup_id(h):
         (_outside_vertex, "obj0-p0: vertex 8 lies 0.25 m outside plane"),
         (_interior_vertex, "obj0-p0: vertex 8 is not a hull vertex"),
         (_flip_face, "obj0-p0: face 0 is oriented inward"),
+        (_string_coordinate, "obj0-p0: malformed entry (expected a list of rows"),
+        (_flat_vertex_list, "obj0-p0: malformed entry (expected a list of rows"),
+        (_bool_object, "obj0-p0: malformed entry (object must be an integer)"),
     ],
 )
 def test_inconsistent_hulls_json_is_refused_and_repair_fixes(tmp_path, edit, match):
@@ -353,8 +368,8 @@ def test_inconsistent_hulls_json_is_refused_and_repair_fixes(tmp_path, edit, mat
         read_hulls(p)
     res = run("check", p, "--sphere", "0,0,0,0.1")
     one_line_error(res, 1, "hulls.json: hull")
-    if edit is _dup_id:
-        return  # ids cannot be repaired from geometry
+    if edit in (_dup_id, _string_coordinate, _flat_vertex_list, _bool_object):
+        return  # not geometry: --repair does not guess
     out = tmp_path / "fixed.json"
     res = run("export", p, "--format", "json", "--repair", "-o", out)
     assert res.exit_code == 0, res.stderr

@@ -61,19 +61,49 @@ def hull_to_dict(h: Hull) -> dict[str, Any]:
     }
 
 
+def _rows(value: Any, cols: int, integer: bool = False) -> np.ndarray:
+    """(k, cols) array of a JSON list of rows of numbers (not strings or booleans)."""
+    ok = isinstance(value, list) and all(
+        isinstance(r, list)
+        and len(r) == cols
+        and all(
+            isinstance(x, int if integer else (int, float)) and not isinstance(x, bool)
+            for x in r
+        )
+        for r in value
+    )
+    if not ok:
+        kind = "integers" if integer else "numbers"
+        raise ValueError(f"expected a list of rows of {cols} {kind}")
+    return np.array(value, dtype=np.int64 if integer else np.float64).reshape(-1, cols)
+
+
+def _field(d: dict[str, Any], key: str, kind: type, default: Any) -> Any:
+    v = d.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, kind):
+        raise ValueError(f"{key} must be {'an integer' if kind is int else 'a number'}")
+    return v
+
+
 def hull_from_dict(d: dict[str, Any], where: str = "hull") -> Hull:
     """Inverse of `hull_to_dict`; DataError naming `where` on malformed input."""
+    hid = str(d.get("id", "?"))
     try:
-        vertices = np.asarray(d["vertices"], dtype=np.float64).reshape(-1, 3)
-        faces = np.asarray(d["faces"], dtype=np.int64).reshape(-1, 3)
-        planes = np.asarray(d["planes"], dtype=np.float64).reshape(-1, 4)
-        centroid = np.asarray(d.get("centroid", vertices.mean(axis=0)), dtype=np.float64)
-        hid = str(d["id"])
-        obj = int(d.get("object", 0))
-        vol = float(d.get("volume_m3", 0.0))
-        npts = int(d.get("n_points", 0))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise DataError(f"{where}: malformed hull entry ({exc})") from None
+        if not isinstance(d.get("id"), str):
+            raise ValueError("id must be a string")
+        vertices = _rows(d["vertices"], 3)
+        faces = _rows(d["faces"], 3, integer=True)
+        planes = _rows(d["planes"], 4)
+        centroid = (
+            _rows([d["centroid"]], 3)[0] if "centroid" in d else vertices.mean(axis=0)
+        )
+        obj = _field(d, "object", int, 0)
+        vol = float(_field(d, "volume_m3", (int, float), 0.0))
+        npts = _field(d, "n_points", int, 0)
+    except KeyError as exc:
+        raise DataError(f"{where}: hull {hid}: missing key {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise DataError(f"{where}: hull {hid}: malformed entry ({exc})") from None
     if not (np.all(np.isfinite(vertices)) and np.all(np.isfinite(planes))):
         raise DataError(f"{where}: hull {hid} holds NaN or inf")
     if len(vertices) < 4 or len(planes) < 4:
@@ -82,8 +112,11 @@ def hull_from_dict(d: dict[str, Any], where: str = "hull") -> Hull:
         raise DataError(f"{where}: hull {hid} has face indices out of range")
     check_coordinates(vertices, f"{where}: hull {hid} vertices")
     meta = d.get("meta", {})
-    if not isinstance(d["id"], str) or not isinstance(meta, dict):
-        raise DataError(f"{where}: hull {hid}: id must be a string and meta an object")
+    if not isinstance(meta, dict) or obj < 0 or npts < 0 or not vol >= 0:
+        raise DataError(
+            f"{where}: hull {hid}: meta must be an object, object, n_points and "
+            "volume_m3 >= 0"
+        )
     return Hull(hid, obj, vertices, faces, planes, centroid, vol, npts, dict(meta))
 
 
