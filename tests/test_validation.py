@@ -357,9 +357,9 @@ def _bool_object(h):
         (_outside_vertex, "obj0-p0: vertex 8 lies 0.25 m outside plane"),
         (_interior_vertex, "obj0-p0: vertex 8 is not a hull vertex"),
         (_flip_face, "obj0-p0: face 0 is oriented inward"),
-        (_string_coordinate, "obj0-p0: malformed entry (expected a list of rows"),
-        (_flat_vertex_list, "obj0-p0: malformed entry (expected a list of rows"),
-        (_bool_object, "obj0-p0: malformed entry (object must be an integer)"),
+        (_string_coordinate, r"obj0-p0: malformed entry \(expected a list of rows"),
+        (_flat_vertex_list, r"obj0-p0: malformed entry \(expected a list of rows"),
+        (_bool_object, r"obj0-p0: malformed entry \(object must be an integer\)"),
     ],
 )
 def test_inconsistent_hulls_json_is_refused_and_repair_fixes(tmp_path, edit, match):
