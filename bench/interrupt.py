@@ -195,20 +195,24 @@ def _temp_folders(out: Path) -> int:
     return n
 
 
-def run_target(target: Target, trials: int, rng: random.Random) -> dict:
-    """`trials` instants, each with SIGINT and SIGKILL; counts of complete/mixed sets."""
+def run_target(
+    target: Target, trials: int, rng: random.Random, warm: bool = True
+) -> dict:
+    """`trials` instants, each with SIGINT and SIGKILL; counts of complete/mixed sets.
+    `warm`: time the new run once more after the caches are warm (the kill instants
+    are drawn from that duration)."""
     old_dir = target.work / f"{target.name}-old"
     new_dir = target.work / f"{target.name}-new"
     out = target.work / f"{target.name}-out"
     for d in (old_dir, new_dir):
         _clear(d)
     _run(target.argv_old(old_dir))
-    _run(target.argv_old(new_dir))  # the new run starts from the old set too
+    shutil.copytree(old_dir, new_dir, symlinks=True)  # the new run starts from it too
     t_new = _run(target.argv_new(new_dir))
-    # the first run pays cold caches; the trials' runs are warm (fastest of two)
-    _clear(new_dir)
-    _run(target.argv_old(new_dir))
-    t_new = min(t_new, _run(target.argv_new(new_dir)))
+    if warm:  # the first run pays cold caches; the trials' runs are warm
+        _clear(new_dir)
+        shutil.copytree(old_dir, new_dir, symlinks=True)
+        t_new = min(t_new, _run(target.argv_new(new_dir)))
     old, new = target.sets(old_dir), target.sets(new_dir)
     # the two runs must differ (else "old or new" proves nothing), and fingerprints of
     # a rerun must be reproducible (else the check would flag determinism, not mixing)
@@ -228,7 +232,7 @@ def run_target(target: Target, trials: int, rng: random.Random) -> dict:
         "mixed_examples": [],
     }
     for i in range(trials):
-        late = i % 2 == 1
+        late = i % 2 == 0
         t_kill = rng.uniform(0.7, 1.02) * t_new if late else rng.uniform(0.0, 1.1) * t_new
         for sig in (signal.SIGINT, signal.SIGKILL):
             _clear(out)
