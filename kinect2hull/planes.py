@@ -41,6 +41,10 @@ from .noise import axial_sigma_m
 
 #: A horizontal plane more than this above the floor is a table candidate.
 TABLE_MIN_HEIGHT_M = 0.2
+#: A planar patch narrower than this (its polygon's smallest width) is no structure,
+#: nor narrower than this many inlier bands (a strip where a wall crosses the plane).
+STRUCTURE_MIN_WIDTH_M = 0.3
+STRIP_WIDTH_BANDS = 4.0
 #: A table the optical axis meets within this range is the one the camera looks at
 #: (a workspace: the Kinect resolves objects on it up to ~2 m).
 TABLE_VIEW_MAX_M = 2.0
@@ -248,6 +252,21 @@ def plane_polygon(pts: np.ndarray, n: np.ndarray, d: float) -> tuple[np.ndarray,
     return o + ring[:, :1] * a + ring[:, 1:] * b, float(ch.volume)
 
 
+def polygon_width_m(poly: np.ndarray) -> float:
+    """Smallest width of a convex polygon (k, 3): over its edges, the largest distance
+    of a vertex from the edge's line (rotating calipers)."""
+    if len(poly) < 3:
+        return 0.0
+    e = np.roll(poly, -1, axis=0) - poly
+    ln = np.linalg.norm(e, axis=1)
+    ok = ln > 1e-12
+    e, base = e[ok] / ln[ok, None], poly[ok]
+    rel = poly[None, :, :] - base[:, None, :]  # (edges, vertices, 3)
+    along = np.einsum("evk,ek->ev", rel, e)
+    perp = np.linalg.norm(rel - along[..., None] * e[:, None, :], axis=2)
+    return float(perp.max(axis=1).min())
+
+
 def _patches(
     members: np.ndarray,
     area: np.ndarray,
@@ -256,11 +275,13 @@ def _patches(
     pts: np.ndarray,
     n: np.ndarray,
     d: float,
+    band: np.ndarray,
 ) -> list[np.ndarray]:
     """Connected patches (index arrays) of `members` with surface area >= min_area_m2,
     largest first. A patch's area is the smaller of its points' areas and its convex
-    polygon's: the strip where a wall crosses a horizontal plane's band has many points
-    but a thin polygon."""
+    polygon's, and its polygon must be at least max(STRUCTURE_MIN_WIDTH_M,
+    STRIP_WIDTH_BANDS x its median inlier band) wide: where a wall crosses another
+    plane's band the inliers form a strip as wide as the wall's depth noise."""
     if len(members) == 0:
         return []
     lab = components(members)
@@ -268,8 +289,12 @@ def _patches(
     out = []
     for k in np.flatnonzero(tot >= min_area_m2):
         patch = members[lab == k]
-        a = min(float(tot[k]), plane_polygon(pts[patch], n, d)[1])
-        if a >= min_area_m2:
+        poly, pa = plane_polygon(pts[patch], n, d)
+        a = min(float(tot[k]), pa)
+        wmin = max(
+            STRUCTURE_MIN_WIDTH_M, STRIP_WIDTH_BANDS * float(np.median(band[patch]))
+        )
+        if a >= min_area_m2 and polygon_width_m(poly) >= wmin:
             out.append((a, int(patch[0]), patch))
     out.sort(key=lambda t: (-t[0], t[1]))
     return [t[2] for t in out]
@@ -394,6 +419,7 @@ def detect_planes(
             pts,
             f["n"],
             f["d"],
+            band,
         )
         f["area"] = float(eff_area(f["n"])[f["inl"]].sum())
     ups = [f for f in found if f["facing_up"] and f["patches"]]
@@ -499,7 +525,14 @@ def detect_planes(
         patches = f["patches"]
         if f is support:  # its top is claimed: other tops at its height
             patches = _patches(
-                np.flatnonzero(inl), eff_area(n), components, params.min_area_m2, pts, n, d
+                np.flatnonzero(inl),
+                eff_area(n),
+                components,
+                params.min_area_m2,
+                pts,
+                n,
+                d,
+                band,
             )
         for patch in patches:
             kind = "table" if f["facing_up"] else "structure"
@@ -537,6 +570,7 @@ def detect_planes(
                 pts,
                 n,
                 d,
+                band,
             ):
                 if len(planes) < params.max_planes:
                     add(n, d, patch, patch, kind, len(patch), dict(meta))
