@@ -268,7 +268,8 @@ def pcd_layout(path: Path, head: dict[str, list[str]]) -> tuple[list[str], np.dt
     counts = head.get("COUNT", ["1"] * len(fields))
     if not len(fields) == len(sizes) == len(types) == len(counts):
         raise _fail(path, None, "PCD FIELDS/SIZE/TYPE/COUNT have different lengths")
-    cols = []
+    cols: list[tuple[str, str]] = []
+    seen: set[str] = set()
     for f, s, t, c in zip(fields, sizes, types, counts, strict=True):
         try:
             key, cnt = (t.upper(), int(s)), int(c)
@@ -278,7 +279,11 @@ def pcd_layout(path: Path, head: dict[str, list[str]]) -> tuple[list[str], np.dt
         if key not in _PCD_TYPES or cnt < 1:
             raise _fail(path, None, f"PCD field {f}: unsupported TYPE/SIZE {t} {s}")
         for k in range(cnt):
-            cols.append((f if cnt == 1 else f"{f}_{k}", "<" + _PCD_TYPES[key]))
+            name = f if cnt == 1 else f"{f}_{k}"
+            while name in seen:  # PCL pads with repeated "_" fields
+                name += "_"
+            seen.add(name)
+            cols.append((name, "<" + _PCD_TYPES[key]))
     return [c[0] for c in cols], np.dtype(cols), int(head["POINTS"][0])
 
 

@@ -108,6 +108,10 @@ def read_cloud(path: str | Path) -> RawCloud:
             pts, colors = _read_compressed_pcd(path, head, grid)
     except OSError as exc:
         raise DataError(f"{path}: cannot read ({exc})") from None
+    except DataError:
+        raise
+    except (ValueError, TypeError) as exc:  # a layout the checks above did not foresee
+        raise DataError(f"{path}: malformed point cloud ({exc})") from None
     if len(pts) == 0:
         raise DataError(f"{path}: the cloud holds no points")
     if grid is not None and not np.isfinite(pts).any():
