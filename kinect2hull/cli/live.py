@@ -7,6 +7,7 @@ import click
 from . import emit, main, opts_of
 
 _SCENARIOS = ("box-bottle-moving", "box-bottle-static")  # live.scene.SCENARIOS
+_CONTROLLERS = ("sliding", "spring-damper", "servo")
 
 
 @main.command("live")
@@ -45,10 +46,23 @@ _SCENARIOS = ("box-bottle-moving", "box-bottle-static")  # live.scene.SCENARIOS
               help="One process, stage after stage (no pipelining).")  # fmt: skip
 @click.option("--prerender", is_flag=True,
               help="Synthetic: render all frames, then play them.")  # fmt: skip
+@click.option("--replay", "replay_ctl", type=click.Choice(_CONTROLLERS), default=None,
+              help="Closed loop in simulation (--synthetic, --robot jaco): this "
+                   "controller at 100 Hz on the live hulls; needs -o.")  # fmt: skip
+@click.option("-o", "replay_out", type=click.Path(file_okay=False), default=None,
+              help="Closed-loop output folder (trajectory.csv, metrics.json, "
+                   "replay.png).")  # fmt: skip
+@click.option("--latency-ms", type=float, default=100.0, show_default=True,
+              help="Closed loop: frame -> hulls latency in simulated time.")  # fmt: skip
+@click.option("--max-time", "max_time_s", type=float, default=None,
+              help="Closed loop: stop after this much simulated time (s).")  # fmt: skip
+@click.option("--short", is_flag=True,
+              help="Closed loop: only the first contour.")  # fmt: skip
 @click.pass_context
 def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale, rate,
              fps, duration_s, max_frames, camera_json, publish, out_dir, inline,
-             prerender):  # fmt: skip
+             prerender, replay_ctl, replay_out, latency_ms, max_time_s,
+             short):  # fmt: skip
     """Depth stream -> robot self-filter -> incremental hulls -> ZeroMQ, at camera rate.
 
     SOURCE is a recorded sequence folder (frame folders, numbered pairs or TUM; played
@@ -61,6 +75,9 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
     from ..live.selffilter import SelfFilterConfig
     from ..validate import parse_floats
 
+    if replay_ctl is not None or replay_out is not None:
+        return _closed_loop(ctx, synthetic, robot, replay_ctl, replay_out, padding_m,
+                            scale, fps, latency_ms, max_time_s, short)  # fmt: skip
     if (source is None) == (synthetic is None):
         raise ConfigError("live: give a SOURCE or --synthetic NAME (one of them)")
     if source is not None and source.startswith("camera:"):
@@ -97,3 +114,33 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
         + (f"; recorded in {out_dir}/" if out_dir else "")
     )
     emit(ctx, summary, human)
+
+
+def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
+                 latency_ms, max_time_s, short):  # fmt: skip
+    from ..errors import ConfigError
+    from ..live.closed_loop import ClosedLoopConfig, run_closed_loop
+    from ..live.pipeline import LiveConfig
+    from ..live.record import write_closed_loop
+    from ..live.scene import LiveSceneConfig
+    from ..live.selffilter import SelfFilterConfig
+
+    if controller is None or out is None:
+        raise ConfigError("--replay CONTROLLER and -o OUT go together")
+    if synthetic is None or robot != "jaco":
+        raise ConfigError("--replay: only with --synthetic NAME --robot jaco")
+    seed = opts_of(ctx).seed
+    cfg = ClosedLoopConfig(controller=controller, fps=fps, latency_s=latency_ms / 1e3,
+                           max_time_s=max_time_s, phases="first" if short else "full",
+                           scene=LiveSceneConfig(scenario=synthetic))  # fmt: skip
+    live_cfg = LiveConfig(selffilter=SelfFilterConfig(padding_m=padding_m, scale=scale),
+                          seed=seed)  # fmt: skip
+    run = run_closed_loop(cfg, live_cfg, seed)
+    written = write_closed_loop(out, run)
+    m = run.metrics
+    emit(ctx, {**m, "outputs": [str(p) for p in written]},
+         f"{m['controller']}: {m['closed_loop_penetrations']} penetrations (objects "
+         f"{m['object_penetration_cycles']}, table {m['table_penetration_cycles']} "
+         f"cycles), min clearance {m['min_true_clearance_m']} m, "
+         f"{m['arm_phantoms']} arm phantoms over {m['published_sets']} hull sets, "
+         f"{m['simulated_s']:.1f} s simulated; results in {out}/")  # fmt: skip

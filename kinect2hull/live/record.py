@@ -92,3 +92,76 @@ def read_stream(path: str | Path) -> Iterator[list[bytes]]:
             parts.append(data[off : off + ln])
             off += ln
         yield parts
+
+
+def write_closed_loop(out_dir: str | Path, run) -> list[Path]:
+    """OUT/trajectory.csv, metrics.json, replay.png of a `closed_loop` run."""
+    import io
+
+    import numpy as np
+
+    from ..exchange.atomic import write_bytes_atomic
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    n = len(run.rows[0]["q"]) if run.rows else 0
+    w.writerow(["t_s", *[f"q{i + 1}" for i in range(n)], "tool_x", "tool_y", "tool_z",
+                "d_true_m", "d_table_m", "d_published_m", "hull_age_s", "phase",
+                "status"])  # fmt: skip
+    for r in run.rows:
+        w.writerow([f"{r['t']:.3f}", *[f"{v:.6f}" for v in r["q"]],
+                    *[f"{v:.5f}" for v in r["tool"]], f"{r['d_true_m']:.5f}",
+                    f"{r['d_table_m']:.5f}", f"{r['d_published_m']:.5f}",
+                    f"{r['hull_age_s']:.3f}", r["phase"], r["status"]])  # fmt: skip
+    written = [write_bytes_atomic(out / "trajectory.csv", buf.getvalue().encode())]
+    written.append(write_json_atomic(out / "metrics.json", run.metrics))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.spatial import ConvexHull
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5))
+
+    def outline(xy, **kw):
+        if len(xy) >= 3:
+            h = xy[ConvexHull(xy).vertices]
+            ax.fill(h[:, 0], h[:, 1], **kw)
+
+    for i, (_t, hulls) in enumerate(run.hull_snapshots):
+        for h in hulls:
+            outline(h.vertices[:, :2], fc="none", ec=plt.cm.viridis(i / max(
+                len(run.hull_snapshots) - 1, 1)), lw=0.6, alpha=0.7)  # fmt: skip
+    for xy in run.true_footprints["start"]:
+        outline(xy, fc="none", ec="k", lw=1.5, ls="--")
+    for xy in run.true_footprints["end"]:
+        outline(xy, fc="0.6", ec="k", lw=1.0, alpha=0.4)
+    if run.rows:
+        p = np.array([r["tool"] for r in run.rows])
+        ax.plot(p[:, 0], p[:, 1], "r-", lw=1.0, label="tool path")
+        t = np.array([r["t"] for r in run.rows])
+        bx.plot(t, [r["d_true_m"] for r in run.rows], label="arm to true objects")
+        bx.plot(t, [r["d_published_m"] for r in run.rows], label="arm to live hulls",
+                lw=0.8)  # fmt: skip
+        bx.plot(t, [r["d_table_m"] for r in run.rows], label="arm to table", lw=0.8)
+        bx.axhline(0.0, color="k", lw=0.5)
+        bx.set_ylim(-0.02, 0.3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("true objects (dashed: start, grey: end), live hulls (colour: time)")
+    ax.legend(loc="upper right", fontsize=8)
+    bx.set_xlabel("simulated time (s)")
+    bx.set_ylabel("distance (m)")
+    bx.legend(fontsize=8)
+    m = run.metrics
+    fig.suptitle(f"closed loop, {m['controller']}: {m['closed_loop_penetrations']} "
+                 f"penetrations, {m['arm_phantoms']} arm phantoms, latency "
+                 f"{m['latency_s'] * 1e3:.0f} ms")  # fmt: skip
+    png = io.BytesIO()
+    fig.savefig(png, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    written.append(write_bytes_atomic(out / "replay.png", png.getvalue()))
+    return written
