@@ -2,11 +2,42 @@
 
 from __future__ import annotations
 
+import sys
+
 import click
 
 from . import emit, main, opts_of
 
 _CHOICES = ("all", "sliding", "spring-damper", "servo")
+
+
+class ReplayProgress:
+    """A tqdm bar per controller on stderr (simulated seconds of the time budget,
+    with ETA); call `close()` when done. The pure core only calls the callback."""
+
+    def __init__(self, disable: bool = False) -> None:
+        self.bar = None
+        self.name = None
+        self.disable = disable
+
+    def __call__(self, name: str, t_s: float, budget_s: float) -> None:
+        if self.disable:
+            return
+        from tqdm import tqdm
+
+        if name != self.name:
+            self.close()
+            self.name = name
+            tty = sys.stderr.isatty()
+            self.bar = tqdm(total=round(budget_s), desc=f"replay {name}", unit="sim s",
+                            file=sys.stderr, leave=False, dynamic_ncols=True,
+                            mininterval=0.2 if tty else 10.0)  # fmt: skip
+        self.bar.update(round(t_s) - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 @main.command("replay")
@@ -21,30 +52,59 @@ _CHOICES = ("all", "sliding", "spring-damper", "servo")
 @click.option(
     "--short", is_flag=True, help="Only the first object's contour (quick check)."
 )
+@click.option("--tilt-cone-deg", type=click.FloatRange(0.0, 89.0), default=None,
+              help="Largest tilt of the hand from straight down that reachability "
+                   "may use (default 25).")  # fmt: skip
+@click.option("--hand", type=click.Choice(("closed", "envelope")), default=None,
+              help="Closed hand (default) or every finger state's envelope.")  # fmt: skip
+@click.option("--gif/--no-gif", default=True, show_default=True,
+              help="Write sliding/arm.gif (the slowest output).")  # fmt: skip
+@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
 @click.pass_context
-def replay_cmd(ctx, hulls, demo, out_dir, controller, short):
+def replay_cmd(ctx, hulls, demo, out_dir, controller, short, tilt_cone_deg, hand,
+               gif, no_progress):  # fmt: skip
     """Replay the contour-following demo on a hull set with the simulated JACO."""
+    import dataclasses
+
     from ..replay_stage import run_replay
+    from ..sim.replay import ReplayConfig
 
     names = (
         ("sliding", "spring-damper", "servo") if controller == "all" else (controller,)
     )
     phases = "first" if short else "full"
-    summary = run_replay(hulls, out_dir, demo=demo, controllers=names,
-                         seed=opts_of(ctx).seed, phases=phases)  # fmt: skip
-    lines = [f"{'controller':<14} {'pen':>4} {'min_clear_m':>11} {'tan_ret':>8} "
-             f"{'complete_s':>10} {'osc/s':>6}"]  # fmt: skip
-    for n, m in summary["controllers"].items():
-        ret = m["tangential_speed_retention"]
-        ct = m["completion_time_s"]
-        lines.append(
-            f"{n:<14} {m['penetrations']:>4} {m['min_clearance_m']:>11.4f} "
-            f"{(f'{ret:.3f}' if ret is not None else '-'):>8} "
-            f"{(f'{ct:.2f}' if ct is not None else 'stalled'):>10} "
-            f"{m['oscillation_per_s']:>6.2f}"
+    cfg = ReplayConfig()
+    if tilt_cone_deg is not None:
+        cfg = dataclasses.replace(
+            cfg, reach=dataclasses.replace(cfg.reach, tilt_cone_deg=tilt_cone_deg)
         )
-    for s in summary["skipped"]:
-        lines.append(f"skipped object {s['object']}: {s['reason']}")
+    if hand is not None:
+        cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, hand=hand))
+    bar = ReplayProgress(disable=no_progress)
+    try:
+        summary = run_replay(hulls, out_dir, demo=demo, controllers=names,
+                             seed=opts_of(ctx).seed, phases=phases, cfg=cfg,
+                             progress=bar, gifs="sliding" if gif else "none")  # fmt: skip
+    finally:
+        bar.close()
+    lines = [f"{'controller':<14} {'pen':>4} {'start_m':>8} {'min_clear_m':>11} "
+             f"{'followed':>8} {'err_mm':>6} {'complete_s':>10}  status"]  # fmt: skip
+    for n, m in summary["controllers"].items():
+        ct = m["completion_time_s"]
+        fol = m["fraction_of_contour_followed"]
+        err = m["contour_error_median_m"]
+        lines.append(
+            f"{n:<14} {m['penetrations']:>4} {m['start_clearance_m']:>8.4f} "
+            f"{m['min_clearance_m']:>11.4f} "
+            f"{(f'{fol:.3f}' if fol is not None else '-'):>8} "
+            f"{(f'{err * 1e3:.1f}' if err is not None else '-'):>6} "
+            f"{(f'{ct:.2f}' if ct is not None else '-'):>10}  {m['status']} "
+            f"({m['contours_completed']}/{m['contours_attempted']} contours)"
+        )
+    if summary["skipped"]:
+        total = sum(s["arc_m"] for s in summary["skipped"])
+        lines.append(f"{len(summary['skipped'])} arc(s), {total:.2f} m of contour not "
+                     "followed (reasons on stderr and in metrics.json)")  # fmt: skip
     lines.append(
         f"results in {summary['out']}/ (metrics.json, replay.png, */trajectory.csv)"
     )

@@ -1,0 +1,221 @@
+"""Where the demo's tool point can go: contour samples, reachable arcs, clear poses.
+
+Pure helpers of the script builder (`sim.replay_script`): the offset contour of a
+footprint sampled at a fixed step, the IK reachability of every sample
+(`robots.ik.reach`, hand down within the tilt cone, joint limits, singularity margins)
+with continuation from sample to sample, the split into reachable arcs, and the
+clearance of a whole-arm configuration against *every* hull and the table.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..collision import HullSet, query
+from ..control import HalfSpace
+from ..robots import RobotModel
+from ..robots.dh import forward_kinematics
+from ..robots.ik import (
+    Reach,
+    ReachConfig,
+    check_configuration,
+    facing_seed,
+    reach,
+    solve_tool_pose,
+)
+from ..robots.ik import tilted_down_rotation as _rot
+
+
+def offset_contour(poly: np.ndarray, offset_m: float, step_m: float) -> np.ndarray:
+    """Points (m, 2) every ~step_m along the boundary of a convex CCW polygon (k, 2)
+    dilated by a disc of radius offset_m (straight edges + rounded corners), CCW."""
+    k = len(poly)
+    pts = []
+    for i in range(k):
+        a, b = poly[i], poly[(i + 1) % k]
+        e = b - a
+        ln = float(np.linalg.norm(e))
+        if ln < 1e-12:
+            continue
+        n = np.array([e[1], -e[0]]) / ln  # outward for CCW
+        m = max(1, int(math.ceil(ln / step_m)))
+        t = np.arange(m)[:, None] / m
+        pts.append(a + n * offset_m + t * e)
+        # corner arc at b, from this edge's normal to the next edge's
+        c = poly[(i + 2) % k] - b
+        lc = float(np.linalg.norm(c))
+        if lc < 1e-12:
+            continue
+        n2 = np.array([c[1], -c[0]]) / lc
+        a0, a1 = math.atan2(n[1], n[0]), math.atan2(n2[1], n2[0])
+        da = (a1 - a0) % (2 * math.pi)
+        if da > math.pi:  # reflex (should not happen on a convex polygon)
+            continue
+        ma = int(math.ceil(da * offset_m / step_m))
+        if ma > 0:
+            ang = a0 + da * np.arange(ma)[:, None] / ma
+            pts.append(b + offset_m * np.hstack((np.cos(ang), np.sin(ang))))
+    return np.vstack(pts)
+
+
+def cyclic_runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in a cyclic bool array: [(start, length)] with start the
+    first index of the run (counter-clockwise). All True: [(0, n)]."""
+    n = len(ok)
+    if n == 0 or not ok.any():
+        return []
+    if ok.all():
+        return [(0, n)]
+    first_false = int(np.flatnonzero(~ok)[0])
+    rolled = np.roll(ok, -first_false)
+    runs, i = [], 0
+    while i < n:
+        if rolled[i]:
+            j = i
+            while j < n and rolled[j]:
+                j += 1
+            runs.append(((i + first_false) % n, j - i))
+            i = j
+        else:
+            i += 1
+    return runs
+
+
+def plane_distances(
+    model: RobotModel, caps: np.ndarray, planes: Sequence[HalfSpace]
+) -> np.ndarray:
+    """(k,) smallest signed distance of each capsule (k, 2, 3) to the half-spaces
+    (a segment's nearest point to a plane is an end point), +inf where excluded."""
+    out = np.full(len(caps), np.inf)
+    for pl in planes:
+        d = caps @ pl.normal + pl.offset_m  # (k, 2)
+        d = d.min(axis=1) - model.capsule_radii_m
+        d = np.where(np.isin(model.capsule_links, pl.exclude_links), np.inf, d)
+        out = np.minimum(out, d)
+    return out
+
+
+@dataclass(frozen=True)
+class ArmCheck:
+    """Clearance (m) of one configuration: to the hulls, to the planes (table), both."""
+
+    hulls_m: float
+    table_m: float
+
+    @property
+    def min_m(self) -> float:
+        return min(self.hulls_m, self.table_m)
+
+
+class Planner:
+    """Reachability and clearance queries of one scene (model, hulls, table, tool).
+
+    Holds a reference hand-down configuration (solved once) from which a seed facing
+    any point is made by turning the first joint.
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        hullset: HullSet,
+        planes: Sequence[HalfSpace],
+        tool_local: np.ndarray,
+        reach_cfg: ReachConfig,
+    ) -> None:
+        self.model = model
+        self.hullset = hullset
+        self.planes = tuple(planes)
+        self.tool = np.asarray(tool_local, dtype=np.float64)
+        self.cfg = reach_cfg
+        self.p_ref = np.array([0.45, 0.0, 0.15])
+        self.q_ref = self._reference()
+
+    def _reference(self) -> np.ndarray:
+        m = self.model
+        base = (
+            m.configuration("home")
+            if "home" in m.configurations
+            else np.zeros(m.n_joints)
+        )
+        rot = _rot(self.p_ref, 0.0)
+        for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
+            q0 = base.copy()
+            q0[0] += a
+            q, err = solve_tool_pose(m, self.tool, self.p_ref, rot, q0, 200)
+            if err < 1e-5 and not check_configuration(m, q, self.cfg):
+                return q
+        raise ValueError(
+            f"{m.name}: no hand-down configuration at the reference point "
+            f"{self.p_ref.tolist()}"
+        )
+
+    def reach(
+        self,
+        p: np.ndarray,
+        q_prev: np.ndarray | None = None,
+        tilt_prev: float | None = None,
+    ) -> Reach:
+        """`robots.ik.reach` at p (3,) seeded from q_prev and the facing seed."""
+        seeds = [facing_seed(self.model, self.q_ref, self.p_ref, p)]
+        if q_prev is not None:
+            seeds.insert(0, q_prev)
+        return reach(self.model, self.tool, p, seeds, self.cfg, tilt_prev)
+
+    def _capsules(self, q: np.ndarray) -> np.ndarray:
+        m = self.model
+        frames = forward_kinematics(m, q)
+        k = m.capsule_links.shape[0]
+        sel = frames[m.geometry_links[: 2 * k]]
+        return (
+            (sel[:, :3, :3] @ m.geometry_local_m[: 2 * k, :, None])[:, :, 0]
+            + sel[:, :3, 3]
+        ).reshape(k, 2, 3)
+
+    def arm(self, q: np.ndarray) -> ArmCheck:
+        """Smallest signed distance of the arm's capsules to every hull and every
+        plane (each plane's excluded links, e.g. the base on the table, left out)."""
+        caps = self._capsules(q)
+        dh, _ = self.hulls_clearance(q, self.hullset, caps)
+        td = plane_distances(self.model, caps, self.planes)
+        return ArmCheck(dh, float(td.min()))
+
+    def hulls_clearance(
+        self, q: np.ndarray, hullset: HullSet, caps: np.ndarray | None = None
+    ) -> tuple[float, str]:
+        """(smallest signed distance of the arm to the hulls of `hullset`, the id of
+        the nearest hull); (+inf, "") for an empty set."""
+        if not len(hullset):
+            return math.inf, ""
+        caps = self._capsules(q) if caps is None else caps
+        res = query(hullset, caps, self.model.capsule_radii_m, None, None, 0.5)
+        i, j = np.unravel_index(int(np.argmin(res.distance)), res.distance.shape)
+        return float(res.distance[i, j]), hullset.ids[j]
+
+    def path_clear(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        q_a: np.ndarray,
+        least_m: float,
+        step_m: float = 0.04,
+    ) -> tuple[bool, np.ndarray | None, str]:
+        """Can the tool point go straight from a to b (3,) with the arm reachable and
+        at least `least_m` from every obstacle at samples every step_m? Returns
+        (ok, q at b, reason)."""
+        n = max(1, int(math.ceil(np.linalg.norm(b - a) / step_m)))
+        q = q_a
+        tilt = None
+        for t in np.arange(1, n + 1) / n:
+            p = a + t * (b - a)
+            r = self.reach(p, q, tilt)
+            if not r.ok:
+                return False, None, r.reason
+            c = self.arm(r.q)
+            if c.min_m < least_m:
+                return False, None, f"arm {c.min_m * 1e3:.0f} mm from an obstacle"
+            q, tilt = r.q, r.tilt_rad
+        return True, q, ""
