@@ -131,7 +131,8 @@ ROOMS = {
 
 @dataclass(frozen=True)
 class RoomFrame:
-    """A rendered room: raw depth, colour, the pose-less camera, the true pose."""
+    """A rendered room: raw depth, colour, the pose-less camera, the true pose, and
+    per pixel the index of the mesh hit (-1 none; `names` order)."""
 
     name: str
     depth_raw: np.ndarray
@@ -141,6 +142,8 @@ class RoomFrame:
     up_camera: np.ndarray
     support_kind: str
     support_height_m: float
+    hit_id: np.ndarray
+    names: tuple[str, ...]
 
 
 def render_room(name: str, seed: int = 0, cfg: SynthConfig | None = None) -> RoomFrame:
@@ -165,4 +168,6 @@ def render_room(name: str, seed: int = 0, cfg: SynthConfig | None = None) -> Roo
         up_camera=up_cam,
         support_kind=kind,
         support_height_m=height,
+        hit_id=r.hit_id,
+        names=tuple(o.name for o in scene.objects) + (scene.table.name, scene.floor.name),
     )

@@ -1,0 +1,107 @@
+"""Pose-less synthetic rooms (kinect2hull.rooms rendered by synth's ray caster): the
+support is the floor or the table top, walls are planes (one per wall, not fragments),
+nothing below a table top that lies above the floor is thrown away."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinect2hull.config import FilterConfig
+from kinect2hull.filters import filter_cloud
+from kinect2hull.ingest import cloud_from_depth
+from kinect2hull.rooms import render_room
+
+
+def _run(name: str, seed: int = 0, **cfg):
+    r = render_room(name, seed=seed)
+    cloud = cloud_from_depth(r.depth_raw, r.pose_less_camera, None)
+    res = filter_cloud(cloud, FilterConfig(**cfg), np.random.default_rng(0))
+    return r, cloud, res
+
+
+def _angle_deg(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b), -1, 1))))
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    return _run("synth_corridor")
+
+
+def test_corridor_floor_is_the_support_and_walls_are_planes(corridor):
+    r, cloud, res = corridor
+    assert np.allclose(cloud.camera.camera2world, np.eye(4))  # no pose
+    assert res.support_kind == "floor"
+    sup = res.planes[[p.kind for p in res.planes].index("support")]
+    assert _angle_deg(sup.normal, r.up_camera) < 3.0
+    assert sup.offset == pytest.approx(r.camera2world[2, 3], abs=0.03)  # 1.4 m
+    walls = [p for p in res.planes if p.kind == "wall"]
+    assert len(walls) == 2  # left and right, one plane each
+    for w in walls:
+        assert abs(w.normal @ r.up_camera) < 0.05
+        assert w.signed_distance(np.zeros((1, 3)))[0] == pytest.approx(0.81, abs=0.03)
+    # the box and the bin are the objects, the walls are not
+    hit = r.hit_id.reshape(-1)
+    names = r.names
+    found = set()
+    for o in res.objects:
+        ids = hit[cloud.pixel_index[o]]
+        found.add(names[int(np.bincount(ids + 1).argmax()) - 1])
+    assert {"box", "bin"} <= found
+    assert not found & {"wall_left", "wall_right", "floor"}
+
+
+def test_three_metre_wall_is_one_plane_not_fragments():
+    r, cloud, res = _run("synth_wall")
+    walls = [p for p in res.planes if p.kind == "wall"]
+    assert len(walls) == 1
+    w = walls[0]
+    # the 3 m wide wall: its polygon spans ~3 m across (horizontal, in the wall)
+    across = np.cross(w.normal, r.up_camera)
+    span = np.ptp(w.polygon @ (across / np.linalg.norm(across)))
+    assert 2.8 < span < 3.4  # (+ floor within the band at its foot, at the edges)
+    hit = r.hit_id.reshape(-1)
+    wall_id = r.names.index("wall")
+    in_objects = np.concatenate(res.objects)
+    on_wall = hit[cloud.pixel_index[in_objects]] == wall_id
+    assert on_wall.mean() < 0.02  # no wall fragments among the objects
+    assert len(res.objects) <= 3
+
+
+def test_table_from_above_is_the_support_and_below_it_is_kept():
+    r, cloud, res = _run("synth_dining")
+    assert res.support_kind == "table"
+    kinds = [p.kind for p in res.planes]
+    assert kinds.count("floor") == 1
+    sup = res.planes[kinds.index("support")]
+    assert _angle_deg(sup.normal, r.up_camera) < 3.0
+    height_below_camera = r.camera2world[2, 3] - 0.75
+    assert sup.offset == pytest.approx(height_below_camera, abs=0.03)
+    # chairs and table legs lie below the table top and above the floor: kept
+    hit = r.hit_id.reshape(-1)
+    kept = np.zeros(len(hit), dtype=bool)
+    kept[cloud.pixel_index[np.concatenate(res.objects)]] = True
+    valid = r.depth_raw.reshape(-1) > 0
+    for name in ("chair0", "chair1", "chair2"):
+        pix = valid & (hit == r.names.index(name))
+        assert pix.sum() > 500
+        # voxel downsampling keeps ~1 in 2 pixels; losing a chair would give ~0
+        assert kept[pix].mean() > 0.3, name
+    legs = valid & (hit == r.names.index("table"))
+    assert kept[legs].sum() > 300  # the legs (the top itself is the support)
+
+
+def test_support_up_hint_finds_the_floor_not_the_ceiling():
+    r = render_room("synth_corridor_ceiling", seed=0)
+    cloud = cloud_from_depth(r.depth_raw, r.pose_less_camera, None)
+    for hint in (r.up_camera, r.up_camera + np.array([0.25, 0.0, 0.2])):
+        cfg = FilterConfig(support_up=tuple(float(v) for v in hint))
+        res = filter_cloud(cloud, cfg, np.random.default_rng(0))
+        assert res.support_kind == "floor"
+        sup = res.planes[[p.kind for p in res.planes].index("support")]
+        assert _angle_deg(sup.normal, r.up_camera) < 3.0
+        assert sup.offset == pytest.approx(0.7, abs=0.03)  # camera 0.7 m above floor
+        ceiling = [p for p in res.planes if p.normal @ r.up_camera < -0.95]
+        assert ceiling and all(p.kind == "structure" for p in ceiling)
+        assert res.plane_choice["up_source"] == "hint"
