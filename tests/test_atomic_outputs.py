@@ -197,3 +197,17 @@ def test_batch_frames_are_consistent_sets_and_cached_figures_are_kept(tmp_path):
         man = json.loads((fdir / "manifest.json").read_text())
         assert set(man["outputs"]) == {"hulls.json", "frame_hulls.json"}
         assert man["frame_result"]["hulls"] == len(tracked)
+
+
+def test_run_writes_hulls_and_exports_as_one_set(tmp_path):
+    recipe = tmp_path / "r.toml"
+    out = tmp_path / "out"
+    body = f'[input]\nframe = "{FRAME}"\n[output]\ndir = "{out}"\npreview = false\n'
+    recipe.write_text(body + 'formats = ["obj"]\n')
+    res = run("--json", "run", recipe)
+    assert res.exit_code == 0, res.stderr
+    assert json.loads(res.stdout)["exports"] == [str(out / "hulls.obj")]
+    assert {"hulls.json", "hulls.obj", "manifest.json"} <= _files(out)
+    recipe.write_text(body + 'formats = ["mjcf"]\n')
+    assert run("run", recipe).exit_code == 0
+    assert "hulls.obj" not in _files(out) and "hulls.xml" in _files(out)

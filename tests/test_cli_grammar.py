@@ -175,3 +175,68 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path, monkeypatch):
     res = run("synth", "-o", tmp_path / "x")
     assert res.exit_code == 130
     assert res.stderr.strip() == "error: interrupted"
+
+
+class _Recorder:
+    def __init__(self):
+        self.bars = []
+
+    def __call__(self, desc, total, unit):
+        rec = {"desc": desc, "total": total, "unit": unit, "n": 0, "closed": False}
+        self.bars.append(rec)
+
+        class Bar:
+            def update(self, n=1):
+                rec["n"] += n
+
+            def set_postfix_str(self, s="", refresh=True):
+                rec["postfix"] = s
+
+            def close(self):
+                rec["closed"] = True
+
+        return Bar()
+
+
+def test_only_the_outermost_task_shows_a_bar():
+    from kinect2hull import progress
+
+    rec = _Recorder()
+    old = progress.set_sink(rec)
+    try:
+        with progress.task("batch", total=2, unit="frame") as outer:
+            with progress.task("coacd", total=5) as inner:
+                inner.update(5)
+            outer.update(2)
+    finally:
+        progress.set_sink(old)
+    assert [(b["desc"], b["total"], b["n"], b["closed"]) for b in rec.bars] == [
+        ("batch", 2, 2, True)
+    ]
+
+
+def test_coacd_reports_progress_per_object():
+    from kinect2hull import progress
+    from kinect2hull.decompose import run_coacd_guarded
+
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    f = np.array(
+        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    )  # fmt: skip
+    rec = _Recorder()
+    old = progress.set_sink(rec)
+    try:
+        parts = run_coacd_guarded([(v, f), (v * 0.5, f)], {"threshold": 0.5}, 60.0)
+    finally:
+        progress.set_sink(old)
+    assert len(parts) == 2 and all(parts)
+    assert [(b["desc"], b["total"], b["n"]) for b in rec.bars] == [("coacd", 2, 2)]
+
+
+def test_experiment_shows_a_trial_bar(tmp_path):
+    env = {"KINECT2HULL_PROGRESS": "always"}
+    args = ["experiment", "ur5", "--trials", "1", "--controller", "sliding"]
+    res = run(*args, "-o", tmp_path / "e", "--no-plots", env=env)
+    assert res.exit_code == 0, res.stderr
+    assert "experiment" in res.stderr and "1/1" in res.stderr and "trial" in res.stderr

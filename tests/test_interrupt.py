@@ -54,3 +54,41 @@ def test_fingerprints_tell_a_mixed_set_apart(tmp_path):
     assert fp(mixed) not in (fp(old), fp(new))
     (mixed / "hulls.json").write_text((old / "hulls.json").read_text())
     assert fp(mixed) == fp(old)  # only the timing differs
+
+
+def test_killed_first_batch_leaves_no_frame_folder_or_a_complete_one(tmp_path):
+    """Issue 16: an interrupted first batch left frame folders without hulls.json."""
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    seq = tmp_path / "seq"
+    for f in sorted((ROOT / "data" / "sample_scans" / "box_bottle_seq").glob("frame_*"))[
+        :3
+    ]:
+        shutil.copytree(f, seq / f.name)
+    out = tmp_path / "out"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kinect2hull", "-q", "batch", str(seq), "-o", str(out)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    frames = out / "frames"
+    while time.time() < deadline and proc.poll() is None:
+        if frames.is_dir() and any(not p.name.startswith(".") for p in frames.iterdir()):
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = [p for p in frames.iterdir() if not p.name.startswith(".")]
+    assert 1 <= len(done) <= 3
+    for fdir in done:
+        names = {p.name for p in fdir.iterdir()}
+        assert {"hulls.json", "frame_hulls.json", "manifest.json"} <= names, names
