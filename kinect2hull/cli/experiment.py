@@ -11,6 +11,24 @@ from . import emit, main, opts_of, seed_option
 _TASKS = ("ur5",)
 
 
+class _ControllerChoice(click.Choice):
+    """click.Choice of `sim.experiment.CONTROLLER_NAMES`, read when first needed (the
+    module loads the robot models; `kinect2hull --help` must not)."""
+
+    def __init__(self) -> None:
+        super().__init__((), case_sensitive=True)
+
+    @property
+    def choices(self):
+        from ..sim.experiment import CONTROLLER_NAMES
+
+        return tuple(CONTROLLER_NAMES)
+
+    @choices.setter
+    def choices(self, _value) -> None:  # click.Choice.__init__ assigns it
+        pass
+
+
 @main.command("experiment")
 @click.argument("task", type=click.Choice(_TASKS))
 @click.option(
@@ -22,12 +40,17 @@ _TASKS = ("ur5",)
     help="Output folder (results.json/.md, trials.json, plots).",
 )
 @click.option(
-    "--trials", type=int, default=None, help="Seeded trials per controller (default 30)."
+    "--trials",
+    type=click.IntRange(min=1),
+    default=None,
+    metavar="N",
+    help="Seeded trials per controller (default 30).",
 )
 @click.option(
     "--controller",
     "controllers",
     multiple=True,
+    type=_ControllerChoice(),
     help="Only these controllers (repeatable; default: all five).",
 )
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
@@ -37,20 +60,12 @@ def experiment_cmd(ctx, task, out_dir, trials, controllers, no_plots):
     """The thesis's chapter-3 comparison with simulated operators on the UR5: sliding
     options vs spring-damper vs servo (completion time, collisions, limit
     violations, stalls, oscillation, path length)."""
-    from ..errors import ConfigError
     from ..exchange.experiment_outputs import write_experiment
     from ..sim import experiment as ex
 
     defaults = ex.ExperimentConfig()
-    n = defaults.trials if trials is None else trials
-    if n < 1:
-        raise ConfigError(f"--trials: must be >= 1, got {n}")
+    n = defaults.trials if trials is None else trials  # >= 1: click.IntRange
     names = tuple(controllers) if controllers else defaults.controllers
-    bad = [c for c in names if c not in ex.CONTROLLER_NAMES]
-    if bad:
-        raise ConfigError(
-            f"--controller: unknown {bad} (known: {', '.join(ex.CONTROLLER_NAMES)})"
-        )
     cfg = ex.ExperimentConfig(trials=n, seed=opts_of(ctx).seed, controllers=names)
     t0 = time.perf_counter()
     result = ex.run_experiment(cfg)

@@ -7,23 +7,12 @@ from pathlib import Path
 import click
 
 from ..errors import ConfigError
-from ..validate import check_choice
 from . import emit, main, opts_of, seed_option
 
 SCENARIOS = ("paper", "random")
 
 #: Default size of the random matrix (the issue asks for >= 200).
 DEFAULT_RUNS = 200
-
-
-def _parse_runs(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise ConfigError(f"--runs: expected a whole number, got {text!r}") from None
-    if n < 1:
-        raise ConfigError(f"--runs: must be >= 1, got {n}")
-    return n
 
 
 @main.command("twin-arms")
@@ -37,14 +26,15 @@ def _parse_runs(text: str) -> int:
 )
 @click.option(
     "--scenario",
+    type=click.Choice(SCENARIOS),
     default="paper",
     show_default=True,
     help="paper: the seed's example; random: the seeded random matrix.",
 )
 @click.option(
     "--runs",
-    "runs_text",
-    default=str(DEFAULT_RUNS),
+    type=click.IntRange(min=1),
+    default=DEFAULT_RUNS,
     show_default=True,
     help="Number of random programmed paths (random scenario).",
 )
@@ -53,11 +43,9 @@ def _parse_runs(text: str) -> int:
 )
 @seed_option
 @click.pass_context
-def twin_arms(ctx: click.Context, out: Path, scenario: str, runs_text: str,
+def twin_arms(ctx: click.Context, out: Path, scenario: str, runs: int,
               no_vhr: bool) -> None:  # fmt: skip
     """Two cylindrical robots with the Virtual Hindrance Robot (Borgolte 1994)."""
-    check_choice(scenario, SCENARIOS, "--scenario")
-    runs = _parse_runs(runs_text)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"-o {out}: exists and is not a folder")
     from ..exchange import vhr_outputs
@@ -81,6 +69,6 @@ def twin_arms(ctx: click.Context, out: Path, scenario: str, runs_text: str,
             f"{s['without_vhr']['n_below_safety']} below, "
             f"{s['without_vhr']['n_capsule_contact']} capsule contacts; outputs in {out}"
         )
-    else:  # pragma: no cover - check_choice refused it
+    else:  # pragma: no cover - click.Choice refused it
         raise ConfigError(f"--scenario: unknown {scenario!r}")
     emit(ctx, m, human)
