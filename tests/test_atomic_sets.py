@@ -218,3 +218,20 @@ def test_a_folder_with_thousands_of_entries_is_refused(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="new or empty output folder"):
         with output_set(out):
             pass
+
+
+def test_the_current_folder_is_refused_as_output(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for target in (".", tmp_path, tmp_path.parent):
+        with pytest.raises(ConfigError, match="holds the current folder"):
+            with output_set(target):
+                pass
+
+
+def test_a_symlinked_output_folder_keeps_its_link(tmp_path):
+    real = tmp_path / "real"
+    _write_set(real, OLD)
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    _write_set(link, NEW)
+    assert link.is_symlink() and _content(real) == NEW

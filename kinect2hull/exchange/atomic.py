@@ -123,6 +123,16 @@ def _set_entries(folder: Path) -> set[str] | None:
     return None
 
 
+def _count_entries(folder: Path, limit: int) -> int:
+    """Files and folders under `folder`, counted up to `limit`."""
+    n = 0
+    for _root, dirs, files in os.walk(folder):
+        n += len(dirs) + len(files)
+        if n >= limit:
+            break
+    return n
+
+
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
@@ -292,33 +302,44 @@ def output_set(out_dir: str | Path, *, merge: bool = False) -> Iterator[Path]:
     staged run written into a shared folder) the old members the new set does not
     rewrite are kept. Foreign entries (not in the old set, e.g. the input frame when
     `out` is the frame folder) are always kept, hard-linked into the new folder; more
-    than 2000 of them is refused as a likely wrong folder.
+    than 2000 files under `out` is refused as a likely wrong folder, and so is a folder
+holding the current directory (`-o .`). A symlinked `out` is resolved: the folder
+it points to is swapped, the link stays.
 
     Errors (one line, before any work): `out` is a file or under a file -> ConfigError
     (exit 2); `out` cannot be written (read-only, permission) -> DataError (exit 1).
     """
     from ..errors import ConfigError
 
-    out = check_output_dir(out_dir)
+    shown = check_output_dir(out_dir)
+    # swap the folder a symlink points to, not the link; "." -> its real name
+    out = Path(os.path.realpath(shown))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if out == cwd or out in cwd.parents:
+        raise ConfigError(
+            f"{shown}: the output folder holds the current folder; give a subfolder "
+            "(e.g. -o out)"
+        )
     _recover(out)
     if out.is_dir():
         try:
-            n = sum(1 for _ in out.iterdir())
+            n = _count_entries(out, _MAX_CARRY + 1)
         except OSError as exc:
-            raise _unwritable(out, exc) from None
+            raise _unwritable(shown, exc) from None
         if n > _MAX_CARRY:
             raise ConfigError(
-                f"{out}: holds {n} entries; give a new or empty output folder"
+                f"{shown}: holds more than {_MAX_CARRY} files; give a new or empty "
+                "output folder"
             )
         if not os.access(out, os.W_OK):
-            raise _unwritable(out, PermissionError(errno.EACCES, "permission denied"))
-    parent = out.absolute().parent
+            raise _unwritable(shown, PermissionError(errno.EACCES, "permission denied"))
+    parent = out.parent
     tmp = parent / f".{out.name}{_TAG}new-{os.getpid()}-{secrets.token_hex(4)}"
     try:
         parent.mkdir(parents=True, exist_ok=True)
         tmp.mkdir()
     except OSError as exc:
-        raise _unwritable(out, exc) from None
+        raise _unwritable(shown, exc) from None
     try:
         yield tmp
         _commit(out, tmp, merge)
