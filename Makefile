@@ -22,6 +22,13 @@ sysdeps:
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
 	    libusb-1.0-0 libgomp1 libgl1 libegl1 >/dev/null; \
 	fi
+	@# headless Chromium for the viewer's browser test (tests/test_viewer.py)
+	@if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then \
+	  echo "installing chromium (the viewer's browser test)"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; \
+	fi
 
 $(STAMP): pyproject.toml | sysdeps
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
