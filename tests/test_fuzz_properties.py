@@ -280,9 +280,7 @@ def test_recipes_load_or_fail_with_a_config_error(tmp_path, table_key, value):
 
     table, key = table_key
     p = tmp_path / "r.toml"
-    p.write_text(
-        f'[input]\nframe = "f"\n[{table}]\n{key} = {json.dumps(value)}\n'
-    )
+    p.write_text(f'[input]\nframe = "f"\n[{table}]\n{key} = {json.dumps(value)}\n')
     try:
         r = load_recipe(p)
     except ConfigError as exc:
