@@ -115,7 +115,7 @@ class ScanTarget(Target):
         return ["scan-to-hulls", str(SAMPLES / "box_bottle"), "-o", str(out)]
 
     def argv_new(self, out):
-        return self.argv_old(out) + ["--voxel-size-m", "0.006"]
+        return self.argv_old(out) + ["--seed", "3"]
 
 
 class BatchTarget(Target):
@@ -132,7 +132,7 @@ class BatchTarget(Target):
         return ["batch", str(self.seq), "-o", str(out)]
 
     def argv_new(self, out):
-        return self.argv_old(out) + ["--voxel-size-m", "0.006"]
+        return self.argv_old(out) + ["--seed", "3"]
 
     def sets(self, out):
         res: dict[str, dict | None] = {}
