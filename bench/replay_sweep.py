@@ -7,7 +7,7 @@ Penetrations are counted against the hulls and the table (the replay's own check
 against the exact meshes of scene.json (`sim.mesh_check`), with the arm's capsules.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/replay_sweep.py --json [--layouts N]
-        [--holdout] [--work DIR] [--png]
+        [--holdout] [--work DIR] [--png] [--workers N] [--collect]
 
 Seeds 100..100+N-1 are the development set; `--holdout` runs seeds 900..904 instead
 (kept aside: run only at the end). Prints one stderr line per layout and, with --json,
@@ -46,6 +46,7 @@ from kinect2hull.sim.mesh_check import (  # noqa: E402
 CONTROLLERS = ("sliding", "spring-damper", "servo")
 DEV_SEED0 = 100
 HOLDOUT_SEEDS = (900, 901, 902, 903, 904)
+EXACT_EVERY = 4
 SCAN_OPTS = [
     "--support-up",
     "0,0,1",
@@ -106,7 +107,8 @@ def one_layout(seed: int, work: Path, png: bool) -> dict:
     )
     for name, run in runs.items():
         m = mets[name]
-        exact = capsule_mesh_clearance(model, run.q, meshes)
+        # exact meshes every EXACT_EVERY-th cycle (the arm moves < 3 mm in between)
+        exact = capsule_mesh_clearance(model, run.q[::EXACT_EVERY], meshes)
         row[name] = {
             "status": m["status"],
             "followed": m["fraction_of_contour_followed"],
@@ -159,6 +161,51 @@ def _agg(rows: list[dict], name: str) -> dict:
     }
 
 
+def _layout_row(seed: int, work: Path, png: bool) -> dict:
+    """One layout's row (errors recorded, never raised); saved as seed<N>/row.json
+    so an interrupted sweep keeps what it measured (`--collect`)."""
+    try:
+        row = one_layout(seed, work, png)
+    except Exception as exc:  # one bad layout never ends the sweep
+        row = {"seed": seed, "error": f"{type(exc).__name__}: {exc}"[:300]}
+    (work / f"seed{seed}").mkdir(parents=True, exist_ok=True)
+    (work / f"seed{seed}" / "row.json").write_text(json.dumps(row, default=str))
+    return row
+
+
+def _line(row: dict) -> str:
+    if "sliding" not in row:
+        return f"seed {row['seed']}: ERROR {row.get('error')}"
+    s = row["sliding"]
+    return (
+        f"seed {row['seed']}: {row['objects_seen']}/{row['objects_true']} objects, "
+        f"skipped {row['skipped_arc_m']:.2f} m; sliding {s['status']} "
+        f"followed {s['followed']:.3f} pen h/x/t {s['penetrations_hulls']}/"
+        f"{s['penetrations_exact']}/{s['penetrations_table']} start "
+        f"{s['start_clearance_m']:.3f} err {s['contour_error_median_m']} "
+        f"ratio {row['time_ratio_sliding_over_spring']} ({row.get('wall_s')} s)"
+    )
+
+
+def summarise(rows: list[dict]) -> dict:
+    ratios = [
+        r["time_ratio_sliding_over_spring"]
+        for r in rows
+        if r.get("time_ratio_sliding_over_spring")
+    ]
+    return {
+        "layouts": len(rows),
+        "layouts_failed": sum(1 for r in rows if "error" in r),
+        "seeds": [r["seed"] for r in rows],
+        **{name: _agg(rows, name) for name in CONTROLLERS},
+        "time_ratio_sliding_over_spring_median": float(np.median(ratios))
+        if ratios
+        else None,
+        "objects_wholly_skipped": sum(r.get("objects_wholly_skipped", 0) for r in rows),
+        "rows": rows,
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print the JSON summary")
@@ -167,6 +214,10 @@ def main() -> int:
     ap.add_argument("--holdout", action="store_true", help="run the held-out seeds")
     ap.add_argument("--work", default=None, help="keep scans/hulls/pngs here")
     ap.add_argument("--png", action="store_true", help="write replay.png per layout")
+    ap.add_argument("--workers", type=int, default=1, help="layouts run in parallel")
+    ap.add_argument(
+        "--collect", action="store_true", help="only summarise the rows saved in --work"
+    )
     args = ap.parse_args()
     seeds = (
         list(HOLDOUT_SEEDS)
@@ -180,41 +231,29 @@ def main() -> int:
     else:
         tmp = tempfile.TemporaryDirectory()
         work = Path(tmp.name)
-    rows = []
-    for seed in seeds:
-        try:
-            row = one_layout(seed, work, args.png)
-        except Exception as exc:  # one bad layout never ends the sweep
-            row = {"seed": seed, "error": f"{type(exc).__name__}: {exc}"[:300]}
-        rows.append(row)
-        if "sliding" in row:
-            s = row["sliding"]
-            _say(
-                f"seed {seed}: {row['objects_seen']}/{row['objects_true']} objects, "
-                f"skipped {row['skipped_arc_m']:.2f} m; sliding {s['status']} "
-                f"followed {s['followed']:.3f} pen h/x/t {s['penetrations_hulls']}/"
-                f"{s['penetrations_exact']}/{s['penetrations_table']} start "
-                f"{s['start_clearance_m']:.3f} err {s['contour_error_median_m']} "
-                f"ratio {row['time_ratio_sliding_over_spring']} ({row['wall_s']} s)"
-            )
-        else:
-            _say(f"seed {seed}: ERROR {row.get('error')}")
-    ratios = [
-        r["time_ratio_sliding_over_spring"]
-        for r in rows
-        if r.get("time_ratio_sliding_over_spring")
-    ]
-    summary = {
-        "layouts": len(seeds),
-        "layouts_failed": sum(1 for r in rows if "error" in r),
-        "seeds": seeds,
-        **{name: _agg(rows, name) for name in CONTROLLERS},
-        "time_ratio_sliding_over_spring_median": float(np.median(ratios))
-        if ratios
-        else None,
-        "objects_wholly_skipped": sum(r.get("objects_wholly_skipped", 0) for r in rows),
-        "rows": rows,
-    }
+    if args.collect:
+        rows = [
+            json.loads((work / f"seed{s}" / "row.json").read_text())
+            for s in seeds
+            if (work / f"seed{s}" / "row.json").is_file()
+        ]
+    elif args.workers > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
+            futs = [pool.submit(_layout_row, s, work, args.png) for s in seeds]
+            rows = []
+            for f in futs:
+                rows.append(f.result())
+                _say(_line(rows[-1]))
+    else:
+        rows = []
+        for seed in seeds:
+            rows.append(_layout_row(seed, work, args.png))
+            _say(_line(rows[-1]))
+    summary = summarise(rows)
     if args.json:
         sys.stdout.write(json.dumps(summary, indent=1, default=str) + "\n")
     if tmp is not None:

@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from . import progress as _progress
 from .control import CONTROLLERS, make_params
 from .errors import ConfigError, DataError
 from .exchange.atomic import check_output_dir, output_set, write_json_atomic
@@ -53,7 +54,9 @@ def replay_runs(
 ) -> tuple[sim.Script, dict[str, sim.Run], dict[str, dict[str, Any]]]:
     """Pure part: script (built unless given), runs and metrics for every controller.
 
-    progress : optional progress(controller, t_s, t_budget_s) callback (the CLI's bar).
+    progress : optional progress(controller, t_s, t_expected_s) callback; a
+    `kinect2hull.progress` task per controller is advanced in any case (the CLI shows
+    it as a bar with ETA on stderr).
     planes : the hull file's planar obstacles (`hulls.PlanarObstacle`), obeyed by the
     script and the controllers like the hulls (the table z = 0 always is).
     """
@@ -64,13 +67,26 @@ def replay_runs(
     if script is None:
         script = _script(model, hulls, phases, cfg, clearance, half)
     runs, mets = {}, {}
+    budget = sum(p.nominal_s for p in script.phases)
+    if max_time_s is not None:
+        budget = min(budget, max_time_s)
     for name in controllers:
         params = make_params(name, model)
         t0 = time.perf_counter()
-        cb = None if progress is None else (lambda t, T, n=name: progress(n, t, T))
-        run = sim.run(
-            model, hulls, name, script, cfg, params, max_time_s=max_time_s, progress=cb
-        )
+        # a bar per controller in simulated seconds of the script's nominal duration
+        with _progress.task(f"replay {name}", total=round(budget), unit="sim s") as bar:
+            shown = [0]
+
+            def advance(t_s: float, _total: float, name=name, bar=bar, shown=shown):
+                step = int(t_s) - shown[0]
+                if step > 0:
+                    bar.update(step)
+                    shown[0] += step
+                if progress is not None:
+                    progress(name, t_s, _total)
+
+            run = sim.run(model, hulls, name, script, cfg, params, max_time_s=max_time_s,
+                          progress=advance, planes=half)  # fmt: skip
         m = sim.metrics(run, model, params.config.limits.clearance_m, cfg, script)
         m["wall_time_s"] = round(time.perf_counter() - t0, 3)
         runs[name], mets[name] = run, m

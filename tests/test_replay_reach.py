@@ -23,7 +23,11 @@ from kinect2hull.sim.reach import Planner, cyclic_runs, offset_contour
 from kinect2hull.sim.replay_script import preferred_start_xy
 
 URDF = read_urdf(
-    Path(__file__).parent / "data" / "robots" / "kinova_j2n6s300" / "j2n6s300_flattened.urdf"
+    Path(__file__).parent
+    / "data"
+    / "robots"
+    / "kinova_j2n6s300"
+    / "j2n6s300_flattened.urdf"
 )
 MODEL = sim.demo_model()
 TOOL = np.array(TOOL_POINT_M)
@@ -56,7 +60,9 @@ def test_offset_contour_and_runs_known_answers():
     assert cyclic_runs(np.ones(3, bool)) == [(0, 3)]
 
 
-@pytest.mark.parametrize("p", [(0.45, 0.10, 0.05), (0.74, -0.10, 0.04), (0.30, 0.45, 0.25)])
+@pytest.mark.parametrize(
+    "p", [(0.45, 0.10, 0.05), (0.74, -0.10, 0.04), (0.30, 0.45, 0.25)]
+)
 def test_ik_solutions_check_out_on_the_urdf(p):
     """The reach answer's configuration, put through kinova_description's URDF chain:
     the tool point is where asked, the hand within the tilt cone, joints in limits."""
@@ -98,7 +104,7 @@ def test_arc_over_the_base_is_skipped_loudly_and_the_rest_followed(tmp_path):
     write_hulls(tmp_path / "hulls.json", [box(0, (0.12, 0.0), (0.08, 0.28, 0.08))])
     res = CliRunner().invoke(main, ["replay", str(tmp_path / "hulls.json"), "-o",
                                     str(tmp_path / "out"), "--controller", "sliding",
-                                    "--no-progress", "--no-gif"])  # fmt: skip
+                                    "--no-gif"])  # fmt: skip
     assert res.exit_code == 0, res.output + res.stderr
     doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert doc["skipped"] and all(s["object"] == 0 for s in doc["skipped"])
@@ -118,7 +124,9 @@ def test_start_moves_off_a_point_inside_the_clearance():
     a = box(0, (0.45, 0.0), (0.10, 0.10, 0.10))
     pref = preferred_start_xy(sim.scene_objects([a])[0].footprint, 0.074)
     b = box(1, pref + np.array([0.0, 0.02]), (0.06, 0.06, 0.15))
-    script, runs, mets = replay_runs([a, b], ("sliding",), phases="first", max_time_s=12.0)
+    script, runs, mets = replay_runs(
+        [a, b], ("sliding",), phases="first", max_time_s=12.0
+    )
     first = script.phases[0]
     assert first.name == "descend-0"
     assert np.linalg.norm(first.target[:2] - pref) > 0.05  # started elsewhere

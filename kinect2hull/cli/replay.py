@@ -2,42 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-
 import click
 
 from . import emit, main, opts_of
 
 _CHOICES = ("all", "sliding", "spring-damper", "servo")
-
-
-class ReplayProgress:
-    """A tqdm bar per controller on stderr (simulated seconds of the time budget,
-    with ETA); call `close()` when done. The pure core only calls the callback."""
-
-    def __init__(self, disable: bool = False) -> None:
-        self.bar = None
-        self.name = None
-        self.disable = disable
-
-    def __call__(self, name: str, t_s: float, budget_s: float) -> None:
-        if self.disable:
-            return
-        from tqdm import tqdm
-
-        if name != self.name:
-            self.close()
-            self.name = name
-            tty = sys.stderr.isatty()
-            self.bar = tqdm(total=round(budget_s), desc=f"replay {name}", unit="sim s",
-                            file=sys.stderr, leave=False, dynamic_ncols=True,
-                            mininterval=0.2 if tty else 10.0)  # fmt: skip
-        self.bar.update(round(t_s) - self.bar.n)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
 
 
 @main.command("replay")
@@ -59,10 +28,9 @@ class ReplayProgress:
               help="Closed hand (default) or every finger state's envelope.")  # fmt: skip
 @click.option("--gif/--no-gif", default=True, show_default=True,
               help="Write sliding/arm.gif (the slowest output).")  # fmt: skip
-@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
 @click.pass_context
 def replay_cmd(ctx, hulls, demo, out_dir, controller, short, tilt_cone_deg, hand,
-               gif, no_progress):  # fmt: skip
+               gif):  # fmt: skip
     """Replay the contour-following demo on a hull set with the simulated JACO."""
     import dataclasses
 
@@ -80,13 +48,9 @@ def replay_cmd(ctx, hulls, demo, out_dir, controller, short, tilt_cone_deg, hand
         )
     if hand is not None:
         cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, hand=hand))
-    bar = ReplayProgress(disable=no_progress)
-    try:
-        summary = run_replay(hulls, out_dir, demo=demo, controllers=names,
-                             seed=opts_of(ctx).seed, phases=phases, cfg=cfg,
-                             progress=bar, gifs="sliding" if gif else "none")  # fmt: skip
-    finally:
-        bar.close()
+    summary = run_replay(hulls, out_dir, demo=demo, controllers=names,
+                         seed=opts_of(ctx).seed, phases=phases, cfg=cfg,
+                         gifs="sliding" if gif else "none")  # fmt: skip
     lines = [f"{'controller':<14} {'pen':>4} {'start_m':>8} {'min_clear_m':>11} "
              f"{'followed':>8} {'err_mm':>6} {'complete_s':>10}  status"]  # fmt: skip
     for n, m in summary["controllers"].items():

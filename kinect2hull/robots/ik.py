@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .capsules import distance_to_segments
-from .dh import RobotModel, forward_kinematics, jacobian
-from .singularities import singularity_measures
+from .dh import RobotModel, forward_kinematics, jacobian, within_limits
+from .singularities import singular_values, singularity_measures
 
 #: Converged when position (m) + orientation (rad) error is below this.
 IK_TOL = 1e-6
@@ -261,3 +261,44 @@ def facing_seed(
     q = np.array(q_ref, dtype=np.float64)
     q[0] += d * model.sign[0]
     return q
+
+
+def hand_down_rotation(p: np.ndarray) -> np.ndarray:
+    """Tool frame → world with tool z down and tool x radial (away from the base)."""
+    return tilted_down_rotation(p, 0.0)
+
+
+def solve_ik(
+    model: RobotModel,
+    position: np.ndarray,
+    rotation: np.ndarray,
+    q0: np.ndarray,
+    iterations: int = 300,
+) -> tuple[np.ndarray, float]:
+    """Damped least-squares IK of the flange pose; returns (q, residual m + rad)."""
+    return solve_tool_pose(model, np.zeros(3), position, rotation, q0, iterations)
+
+
+def start_configuration(model: RobotModel, position: np.ndarray) -> np.ndarray:
+    """A hand-down IK solution of the flange at `position` (3,): seeds are the named
+    "home" configuration with joint 1 swept over 12 angles; the best-conditioned
+    converged solution within the limits wins. ValueError if none converges."""
+    base = (
+        model.configuration("home")
+        if "home" in model.configurations
+        else np.zeros(model.n_joints)
+    )
+    rot = hand_down_rotation(position)
+    best, best_s = None, -1.0
+    for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
+        q0 = base.copy()
+        q0[0] += a
+        q, err = solve_ik(model, position, rot, q0)
+        if err > 1e-5 or not within_limits(model, q):
+            continue
+        s = float(singular_values(jacobian(model, q), 0.2)[-1])
+        if s > best_s:
+            best, best_s = q, s
+    if best is None:
+        raise ValueError(f"no hand-down start configuration at {np.round(position, 3)}")
+    return best

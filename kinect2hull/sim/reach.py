@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -219,3 +220,97 @@ class Planner:
                 return False, None, f"arm {c.min_m * 1e3:.0f} mm from an obstacle"
             q, tilt = r.q, r.tilt_rad
         return True, q, ""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A tool-point position p (3,) with the configuration q (n,) and hand tilt
+    (rad) that reach it."""
+
+    p: np.ndarray
+    q: np.ndarray
+    tilt: float
+
+
+class Approaches:
+    """Approach, via and transit poses of one scene, each checked by IK and by the
+    arm's clearance to every obstacle (`Planner`); `op` is the operator config
+    (`sim.replay_script.OperatorConfig`: margins, transit heights, via pulls)."""
+
+    def __init__(
+        self, planner: Planner, op: Any, clearance_m: float, top_m: float
+    ) -> None:
+        self.pl = planner
+        self.op = op
+        self.clear = clearance_m
+        self.least = clearance_m + op.start_margin_m
+        self.z_hi = top_m + op.transit_clearance_m
+        self.z_lo = top_m + op.transit_clearance_min_m
+
+    def pose(self, p: np.ndarray, q_seed=None, tilt=None, least=None) -> tuple:
+        """(Waypoint or None, reason) at p with the arm `least` clear of everything."""
+        r = self.pl.reach(p, q_seed, tilt)
+        if not r.ok:
+            return None, r.reason
+        c = self.pl.arm(r.q)
+        least = self.least if least is None else least
+        if c.min_m < least:
+            return None, f"arm {c.min_m * 1e3:.0f} mm from an obstacle there"
+        return Waypoint(p, r.q, r.tilt_rad), ""
+
+    def via_above(self, low: Waypoint, path_least: float | None = None) -> tuple:
+        """A via point above `low` (pulled toward the base / lowered when the arm
+        cannot reach higher) joined to it by a straight path that keeps the arm
+        `path_least` (default the clearance) from every obstacle."""
+        xy = low.p[:2]
+        u = xy / max(float(np.linalg.norm(xy)), 1e-9)
+        why = ""
+        least = self.clear if path_least is None else path_least
+        pulls = np.arange(0.0, self.op.via_pull_max_m + 1e-9, self.op.via_pull_step_m)
+        for z in (self.z_hi, self.z_lo):
+            for pull in pulls:
+                p = np.r_[xy - u * pull, z]
+                v, why = self.pose(p, low.q, low.tilt)
+                if v is None:
+                    continue
+                ok, _, why = self.pl.path_clear(low.p, p, low.q, least)
+                if ok:
+                    return v, ""
+        return None, f"no clear via point above ({why})"
+
+    def approach(self, pts, nrm, q, tilt, i, z, lift: bool = False) -> tuple:
+        """(low, via) for contour sample i, or (None, reason). For a lift (the end
+        of an arc) the low pose need only be reachable: the hand is wherever the
+        controller let it slide, the straight way up must be reachable and the via
+        point clear."""
+        p_low = np.r_[
+            pts[i] + nrm[i] * self.op.approach_margin_m, z + self.op.approach_height_m
+        ]
+        # the descent target only has to be outside the clearance band (the controller
+        # keeps it); the via points above keep the start margin too
+        low, why = self.pose(p_low, q[i], tilt[i], -math.inf if lift else self.clear)
+        if low is None:
+            return None, f"{'end' if lift else 'start'} pose: {why}"
+        via, why = self.via_above(low, -math.inf if lift else None)
+        if via is None:
+            return None, why
+        return (low, via), ""
+
+    def transit(self, a: Waypoint, b: Waypoint) -> tuple[list[Waypoint] | None, str]:
+        """Via points after a that lead to b: [b], or [mid, b] around the base."""
+        ok, _, why = self.pl.path_clear(a.p, b.p, a.q, self.clear)
+        if ok:
+            return [b], ""
+        ang = 0.5 * (math.atan2(a.p[1], a.p[0]) + math.atan2(b.p[1], b.p[0]))
+        r = self.op.transit_radius_m
+        for z in (max(a.p[2], b.p[2]), self.z_lo):
+            mid, why2 = self.pose(
+                np.array([r * math.cos(ang), r * math.sin(ang), z]), a.q, a.tilt
+            )
+            if mid is None:
+                continue
+            ok1, q1, _ = self.pl.path_clear(a.p, mid.p, a.q, self.clear)
+            ok2, _, _ = self.pl.path_clear(mid.p, b.p, mid.q, self.clear)
+            if ok1 and ok2:
+                return [mid, b], ""
+        return None, f"no transit path ({why})"

@@ -39,10 +39,16 @@ from ..control import (
 )
 from ..hulls import Hull
 from ..robots import RobotModel, get_robot
-from ..robots.dh import ee_pose, forward_kinematics, jacobian, within_limits
-from ..robots.ik import ReachConfig, rotation_error, solve_tool_pose, tilted_down_rotation
+from ..robots.dh import ee_pose, forward_kinematics
+from ..robots.ik import (
+    ReachConfig,
+    hand_down_rotation,
+    rotation_error,
+    solve_ik,
+    start_configuration,
+    tilted_down_rotation,
+)
 from ..robots.jaco_hand import TOOL_POINT_M, hand_radius_about_axis, jaco_closed_hand
-from ..robots.singularities import singular_values
 from .reach import plane_distances
 from .replay_metrics import metrics
 from .replay_script import (
@@ -182,47 +188,6 @@ def obstacle_planes(planes: Sequence[Any]) -> tuple[HalfSpace, ...]:
         HalfSpace(np.asarray(p.normal, float), float(p.offset), (0, 1), str(p.id))
         for p in planes
     )
-
-
-def hand_down_rotation(p: np.ndarray) -> np.ndarray:
-    """Tool frame → world with tool z down and tool x radial (away from the base)."""
-    return tilted_down_rotation(p, 0.0)
-
-
-def solve_ik(
-    model: RobotModel,
-    position: np.ndarray,
-    rotation: np.ndarray,
-    q0: np.ndarray,
-    iterations: int = 300,
-) -> tuple[np.ndarray, float]:
-    """Damped least-squares IK of the flange pose; returns (q, residual m + rad)."""
-    return solve_tool_pose(model, np.zeros(3), position, rotation, q0, iterations)
-
-
-def start_configuration(model: RobotModel, position: np.ndarray) -> np.ndarray:
-    """A hand-down IK solution of the flange at `position` (3,): seeds are the named
-    "home" configuration with joint 1 swept over 12 angles; the best-conditioned
-    converged solution within the limits wins. ValueError if none converges."""
-    base = (
-        model.configuration("home")
-        if "home" in model.configurations
-        else np.zeros(model.n_joints)
-    )
-    rot = hand_down_rotation(position)
-    best, best_s = None, -1.0
-    for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False):
-        q0 = base.copy()
-        q0[0] += a
-        q, err = solve_ik(model, position, rot, q0)
-        if err > 1e-5 or not within_limits(model, q):
-            continue
-        s = float(singular_values(jacobian(model, q), 0.2)[-1])
-        if s > best_s:
-            best, best_s = q, s
-    if best is None:
-        raise ValueError(f"no hand-down start configuration at {np.round(position, 3)}")
-    return best
 
 
 @dataclass
@@ -487,7 +452,11 @@ def run(
             status = "timed out"
         if not status and t - prog.t_start > op.give_up_s and len(rec["ee"]) > lag:
             moved = np.linalg.norm(rec["ee"][-1] - rec["ee"][-lag])
-            if moved < op.give_up_m:
+            # (almost) not moving: less than give_up_m, or creeping at less than a
+            # tenth of the operator's speed (a scaled-to-zero baseline)
+            if moved < max(
+                op.give_up_m, STOP_SPEED_FRACTION * op.speed_m_s * op.give_up_s
+            ):
                 status = "stalled"
         if status in ("timed out", "stalled") and len(rec["ee"]) > lag:
             # held off by an obstacle: near it and (almost) not moving for give_up_s

@@ -30,7 +30,7 @@ from ..control import HalfSpace, table
 from ..hulls import Hull
 from ..robots import RobotModel
 from ..robots.ik import ReachConfig
-from .reach import Planner, cyclic_runs, offset_contour
+from .reach import Approaches, Planner, Waypoint, cyclic_runs, offset_contour
 
 #: Beyond this distance from the base axis the JACO's reach only shrinks outward: a
 #: sample farther out than an out-of-reach neighbour (same height) is out of reach too.
@@ -76,8 +76,9 @@ class OperatorConfig:
     timeout_factor: float = 3.0
     """A phase is abandoned after this many times its nominal duration."""
     give_up_s: float = 8.0
-    """...or when the tool has moved less than give_up_m in this long: the operator
-    gives up on a phase the arm does not follow (a stalled or stopped controller)."""
+    """...or when the tool has moved less than give_up_m (or crept at less than a
+    tenth of speed_m_s) in this long: the operator gives up on a phase the arm does
+    not follow (a stalled or stopped controller)."""
     give_up_m: float = 0.01
     """Least tool motion over give_up_s that counts as progress."""
     sample_step_m: float = 0.03
@@ -243,106 +244,19 @@ def _contour_height(obj: SceneObject, op: OperatorConfig) -> float:
 
 
 @dataclass(frozen=True)
-class _Via:
-    p: np.ndarray
-    q: np.ndarray
-    tilt: float
-
-
-@dataclass(frozen=True)
 class _Arc:
     contour: str
     object: int
     aim: np.ndarray
     z: float
-    start: _Via  # via point above the start
-    low: _Via  # descent target
-    end: _Via  # via point the lift goes to
+    start: Waypoint  # via point above the start
+    low: Waypoint  # descent target
+    end: Waypoint  # via point the lift goes to
     s_start: float
     length_aim: float
     arc_m: float
     s_samples: np.ndarray
     tilt_samples: np.ndarray
-
-
-class _Builder:
-    def __init__(
-        self, planner: Planner, op: OperatorConfig, clearance_m: float, top_m: float
-    ) -> None:
-        self.pl = planner
-        self.op = op
-        self.clear = clearance_m
-        self.least = clearance_m + op.start_margin_m
-        self.z_hi = top_m + op.transit_clearance_m
-        self.z_lo = top_m + op.transit_clearance_min_m
-
-    def pose(self, p: np.ndarray, q_seed=None, tilt=None, least=None) -> tuple:
-        """(_Via or None, reason) at p with the arm `least` clear of everything."""
-        r = self.pl.reach(p, q_seed, tilt)
-        if not r.ok:
-            return None, r.reason
-        c = self.pl.arm(r.q)
-        least = self.least if least is None else least
-        if c.min_m < least:
-            return None, f"arm {c.min_m * 1e3:.0f} mm from an obstacle there"
-        return _Via(p, r.q, r.tilt_rad), ""
-
-    def via_above(self, low: _Via, path_least: float | None = None) -> tuple:
-        """A via point above `low` (pulled toward the base / lowered when the arm
-        cannot reach higher) joined to it by a straight path that keeps the arm
-        `path_least` (default the clearance) from every obstacle."""
-        xy = low.p[:2]
-        u = xy / max(float(np.linalg.norm(xy)), 1e-9)
-        why = ""
-        least = self.clear if path_least is None else path_least
-        pulls = np.arange(0.0, self.op.via_pull_max_m + 1e-9, self.op.via_pull_step_m)
-        for z in (self.z_hi, self.z_lo):
-            for pull in pulls:
-                p = np.r_[xy - u * pull, z]
-                v, why = self.pose(p, low.q, low.tilt)
-                if v is None:
-                    continue
-                ok, _, why = self.pl.path_clear(low.p, p, low.q, least)
-                if ok:
-                    return v, ""
-        return None, f"no clear via point above ({why})"
-
-    def approach(self, pts, nrm, q, tilt, i, z, lift: bool = False) -> tuple:
-        """(low, via) for contour sample i, or (None, reason). For a lift (the end
-        of an arc) the low pose need only be reachable: the hand is wherever the
-        controller let it slide, the straight way up must be reachable and the via
-        point clear."""
-        p_low = np.r_[
-            pts[i] + nrm[i] * self.op.approach_margin_m, z + self.op.approach_height_m
-        ]
-        # the descent target only has to be outside the clearance band (the controller
-        # keeps it); the via points above keep the start margin too
-        low, why = self.pose(p_low, q[i], tilt[i], -math.inf if lift else self.clear)
-        if low is None:
-            return None, f"{'end' if lift else 'start'} pose: {why}"
-        via, why = self.via_above(low, -math.inf if lift else None)
-        if via is None:
-            return None, why
-        return (low, via), ""
-
-    def transit(self, a: _Via, b: _Via) -> tuple[list[_Via] | None, str]:
-        """Via points after a that lead to b: [b], or [mid, b] around the base."""
-        ok, _, why = self.pl.path_clear(a.p, b.p, a.q, self.clear)
-        if ok:
-            return [b], ""
-        ang = 0.5 * (math.atan2(a.p[1], a.p[0]) + math.atan2(b.p[1], b.p[0]))
-        r = self.op.transit_radius_m
-        for z in (max(a.p[2], b.p[2]), self.z_lo):
-            mid, why2 = self.pose(
-                np.array([r * math.cos(ang), r * math.sin(ang), z]), a.q, a.tilt
-            )
-            if mid is None:
-                continue
-            ok1, q1, _ = self.pl.path_clear(a.p, mid.p, a.q, self.clear)
-            ok2, _, _ = self.pl.path_clear(mid.p, b.p, mid.q, self.clear)
-            if ok1 and ok2:
-                return [mid, b], ""
-        return None, f"no transit path ({why})"
 
 
 def _outward_normals(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -383,7 +297,7 @@ def build_script(
     reach_cfg = ReachConfig() if reach_cfg is None else reach_cfg
     planes = (table(0.0),) if planes is None else tuple(planes)
     planner = Planner(model, HullSet.from_hulls(list(hulls)), planes, tool, reach_cfg)
-    b = _Builder(planner, op, clearance_m, max(o.top_m for o in objs))
+    b = Approaches(planner, op, clearance_m, max(o.top_m for o in objs))
     offset = clearance_m + tool_radius_m
     contours = [
         (f"object{o.object}", o.object, o.footprint, _contour_height(o, op)) for o in objs
@@ -545,7 +459,7 @@ def build_script(
     kept: list[_Arc] = []
     here = arcs[0].start.p
 
-    def goto(name: str, w: _Via) -> None:
+    def goto(name: str, w: Waypoint) -> None:
         nonlocal here
         out.append(
             Phase(
