@@ -140,19 +140,23 @@ def test_live_cli_missing_camera_package():
     assert "pyrealsense2" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_live_cli_records_and_publishes_every_frame(tmp_path):
+def test_live_records_and_publishes_every_frame(tmp_path):
     from kinect2hull.live.record import read_stream
-    from kinect2hull.stream import decode
+    from kinect2hull.live.run import SourceSpec, run_live
+    from kinect2hull.stream import Subscriber, decode
 
     seq = _sequence(tmp_path)
     out = tmp_path / "out"
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-    r = _cli("--json", "live", str(seq), "--rate", "0", "--out", str(out),
-             "--publish", f"tcp://127.0.0.1:{port}", "--inline")  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    summary = json.loads(r.stdout)
+    addr = f"tcp://127.0.0.1:{port}"
+    got = []
+    with Subscriber(addr, hwm=100) as sub:
+        spec = SourceSpec(kind="recorded", path=str(seq), rate=0)
+        summary = run_live(spec, LiveConfig(), publish=addr, out_dir=out,
+                           processes=False,
+                           on_result=lambda r: got.append(sub.latest()))  # fmt: skip
     assert summary["published"] == 3 and summary["dropped"] == 0
     msgs = [decode(p) for p in read_stream(out / "stream.k2hs")]
     assert [m.seq for m in msgs] == [0, 1, 2]
@@ -175,3 +179,28 @@ def test_live_processes_account_for_every_frame(tmp_path):
     assert s["errors"] == []
     assert s["frames_in"] == 4
     assert s["published"] + s["dropped_segment_busy"] == 4 and s["published"] >= 1
+
+
+def test_closed_loop_short_run(tmp_path):
+    """The closed loop for 1 simulated second at 10 frames/s: the arm in the camera,
+    live hulls, the sliding controller; outputs written, nothing penetrated, no hull of
+    the arm itself."""
+    from kinect2hull.live.closed_loop import ClosedLoopConfig, run_closed_loop
+    from kinect2hull.live.record import write_closed_loop
+
+    cfg = ClosedLoopConfig(fps=10.0, max_time_s=1.0, phases="first")
+    run = run_closed_loop(cfg, LiveConfig(), seed=0)
+    m = run.metrics
+    assert m["cycles"] == 100 and m["published_sets"] >= 9
+    assert m["closed_loop_penetrations"] == 0 and m["arm_phantoms"] == 0
+    assert all(r["hull_age_s"] <= 0.1 + 0.1 + 1e-9 for r in run.rows[20:])
+    written = write_closed_loop(tmp_path / "cl", run)
+    assert {p.name for p in written} == {"trajectory.csv", "metrics.json", "replay.png"}
+    rows = (tmp_path / "cl" / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 101
+
+
+def test_closed_loop_needs_its_options():
+    r = _cli("live", "--synthetic", "box-bottle-moving", "--robot", "jaco",
+             "--replay", "sliding")  # fmt: skip
+    assert r.returncode == 2 and "-o OUT" in r.stderr

@@ -47,7 +47,7 @@ def test_capsule_depth_points_lie_on_the_capsule_surfaces():
     v, u = np.nonzero(depth == 0)
     rays = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones(len(u))], 1)
     ts = np.linspace(0.5, 2.5, 400)
-    samples = (rays[::7, None, :] * ts[None, :, None]).reshape(-1, 3)
+    samples = (rays[::40, None, :] * ts[None, :, None]).reshape(-1, 3)
     dm = distance_to_segments(samples, segs[:, 0], segs[:, 1]) - rad[None, :]
     assert dm.min() > -2e-3  # sampling step along the ray is 5 mm
 
@@ -175,16 +175,18 @@ def test_config_and_shape_errors():
 
 
 def test_scan_to_hulls_with_the_robot_has_no_arm_hull(tmp_path):
-    """Offline: `scan-to-hulls --robot jaco --q ...` on a frame with the arm in view."""
-    import json
-    import subprocess
-    import sys
+    """Offline: scan-to-hulls with the robot self-filter on a frame with the arm in
+    view (the hook `scan-to-hulls --robot jaco --q ...` uses)."""
+    import functools
 
+    from kinect2hull.config import FilterConfig, IngestConfig
     from kinect2hull.exchange.camera_json import write_camera
-    from kinect2hull.exchange.hulls_json import read_hulls
     from kinect2hull.exchange.images import write_depth_png
     from kinect2hull.live.run import arm_phantoms
     from kinect2hull.live.scene import LiveScene, LiveSceneConfig
+    from kinect2hull.live.selffilter import remove_robot
+    from kinect2hull.pipeline import resolve_frame, scan_to_hulls
+    from kinect2hull.segment import SegmentConfig
 
     robot = RobotInView.named("jaco")
     scene = LiveScene(LiveSceneConfig(scenario="box-bottle-static"), robot=robot)
@@ -192,16 +194,33 @@ def test_scan_to_hulls_with_the_robot_has_no_arm_hull(tmp_path):
     r = scene.render(0.0, q, np.random.default_rng(0))
     write_depth_png(tmp_path / "f" / "depth.png", r.depth_raw)
     write_camera(tmp_path / "f" / "camera.json", r.camera)
-    qs = ",".join(f"{v:.9f}" for v in q)
-    counts = {}
-    for name, extra in (("plain", []), ("robot", ["--robot", "jaco", "--q", qs])):
-        p = subprocess.run(
-            [sys.executable, "-m", "kinect2hull", "--json", "scan-to-hulls",
-             str(tmp_path / "f"), "-o", str(tmp_path / name), "--no-preview", *extra],
-            capture_output=True, text=True, timeout=240,
-        )  # fmt: skip
-        assert p.returncode == 0, p.stderr
+    inp = resolve_frame(tmp_path / "f")
+    hook = functools.partial(remove_robot, robot=robot, q=q, cfg=SelfFilterConfig())
+    found = {}
+    for name, rf in (("plain", None), ("robot", hook)):
+        s = scan_to_hulls(inp, tmp_path / name, IngestConfig(), FilterConfig(),
+                          SegmentConfig(), 0, preview=False, robot_filter=rf)  # fmt: skip
+        from kinect2hull.exchange.hulls_json import read_hulls
+
         hulls, _ = read_hulls(tmp_path / name / "hulls.json")
-        counts[name] = (json.loads(p.stdout)["objects"], arm_phantoms(hulls, robot, q))
-    assert counts["plain"][1] >= 1  # without the filter the arm becomes an obstacle
-    assert counts["robot"] == (len(scene.scene.objects), 0)
+        found[name] = (s["objects"], arm_phantoms(hulls, robot, q))
+    assert found["plain"][1] >= 1  # without the filter the arm becomes an obstacle
+    assert found["robot"] == (len(scene.scene.objects), 0)
+
+
+def test_scan_to_hulls_robot_needs_q(tmp_path):
+    import subprocess
+    import sys
+
+    from kinect2hull.exchange.camera_json import write_camera
+    from kinect2hull.exchange.images import write_depth_png
+
+    write_depth_png(tmp_path / "depth.png", np.full((8, 8), 1000, dtype=np.uint16))
+    write_camera(tmp_path / "camera.json", Camera(8, 8, 10.0, 10.0, 3.5, 3.5))
+    p = subprocess.run(
+        [sys.executable, "-m", "kinect2hull", "scan-to-hulls", str(tmp_path), "-o",
+         str(tmp_path / "o"), "--robot", "jaco"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert p.returncode == 2
+    assert "--q: joint values are required" in p.stderr

@@ -119,16 +119,17 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
 def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
                  latency_ms, max_time_s, short):  # fmt: skip
     from ..errors import ConfigError
+
+    if controller is None or out is None:
+        raise ConfigError("--replay CONTROLLER and -o OUT go together")
+    if synthetic is None or robot != "jaco":
+        raise ConfigError("--replay: only with --synthetic NAME --robot jaco")
     from ..live.closed_loop import ClosedLoopConfig, run_closed_loop
     from ..live.pipeline import LiveConfig
     from ..live.record import write_closed_loop
     from ..live.scene import LiveSceneConfig
     from ..live.selffilter import SelfFilterConfig
 
-    if controller is None or out is None:
-        raise ConfigError("--replay CONTROLLER and -o OUT go together")
-    if synthetic is None or robot != "jaco":
-        raise ConfigError("--replay: only with --synthetic NAME --robot jaco")
     seed = opts_of(ctx).seed
     cfg = ClosedLoopConfig(controller=controller, fps=fps, latency_s=latency_ms / 1e3,
                            max_time_s=max_time_s, phases="first" if short else "full",
