@@ -17,7 +17,11 @@ ZeroMQ round trip.
   that arrived while segmentation was busy.
 - pubsub_roundtrip_ms: median of 300 publish -> receive -> decode of a 30-hull set over
   tcp://127.0.0.1 (one process, two sockets).
-- closed_loop_penetrations: null (the closed loop is not implemented yet).
+- closed_loop_penetrations: `live.closed_loop` for `--closed-loop-s` simulated seconds
+  (the moving box-bottle scene, the arm rendered at its current q at 30 Hz, live hulls
+  after a 100 ms modelled latency, the sliding controller at 100 Hz under the scripted
+  operator): cycles in which an arm capsule penetrates the true (moving) objects or
+  the table; `closed_loop_arm_phantoms`: arm hulls in the sets it published.
 The machine's load average is reported beside (other processes share the cores).
 """
 
@@ -99,6 +103,15 @@ def _stream(seconds: float, rate: float, seed: int) -> dict:
     return run_live(spec, LiveConfig(seed=seed), processes=True)
 
 
+def _closed_loop(seconds: float, seed: int) -> dict:
+    from kinect2hull.live.closed_loop import ClosedLoopConfig, run_closed_loop
+    from kinect2hull.live.pipeline import LiveConfig
+
+    run = run_closed_loop(ClosedLoopConfig(max_time_s=seconds), LiveConfig(seed=seed),
+                          seed)  # fmt: skip
+    return run.metrics
+
+
 def _roundtrip() -> float:
     from kinect2hull.hulls import hull_from_points
     from kinect2hull.stream import Publisher, Subscriber
@@ -137,10 +150,12 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--closed-loop-s", type=float, default=20.0)
     args = ap.parse_args()
     load0 = os.getloadavg()[0]
     out = _self_filter(args.frames, args.seed)
     paced = _stream(args.seconds, 1.0, args.seed)
+    cl = _closed_loop(args.closed_loop_s, args.seed)
     out.update(
         {
             "fps": paced["fps"],
@@ -153,7 +168,11 @@ def main() -> None:
             "published": paced["published"],
             "stage_median_ms": paced["stage_median_ms"],
             "arm_phantoms": paced["arm_phantoms"],
-            "closed_loop_penetrations": None,
+            "closed_loop_penetrations": cl["closed_loop_penetrations"],
+            "closed_loop_arm_phantoms": cl["arm_phantoms"],
+            "closed_loop_min_clearance_m": cl["min_true_clearance_m"],
+            "closed_loop_simulated_s": cl["simulated_s"],
+            "closed_loop_phases": cl["phases"],
             "pubsub_roundtrip_ms": _roundtrip(),
             "load_average_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],
             "cpu_count": os.cpu_count(),
