@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= out/demo
 
-.PHONY: demo test bench lint sysdeps clean
+.PHONY: demo demo-live test bench lint sysdeps clean
 
 sysdeps:
 	@missing=""; \
@@ -38,6 +38,12 @@ $(STAMP): pyproject.toml | sysdeps
 
 demo: sysdeps $(STAMP)
 	$(VENV)/bin/kinect2hull run pipelines/demo.toml -o $(DEMO_OUT)
+
+# the closed loop in simulation: live hulls of the moving scene, the JACO in view,
+# the sliding controller on them (out/live: trajectory.csv, metrics.json, replay.png)
+demo-live: sysdeps $(STAMP)
+	OMP_NUM_THREADS=1 $(VENV)/bin/kinect2hull live --synthetic box-bottle-moving \
+	  --robot jaco --replay sliding -o out/live
 
 test: sysdeps $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m pytest
