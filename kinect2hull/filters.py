@@ -28,12 +28,6 @@ from .planes import (
 )
 
 
-#: Planar patches are linked at this multiple of the cluster tolerance: their points
-#: already lie on one plane, and a wall seen at 80 deg incidence has neighbours ~6x
-#: farther apart than one facing the camera.
-PATCH_TOLERANCE_FACTOR = 3.0
-
-
 # --------------------------------------------------------------------------- image space
 def range_mask(depth_m: np.ndarray, min_m: float, max_m: float) -> np.ndarray:
     """(h, w) bool: pixels with a measurement inside [min_m, max_m]."""
@@ -445,45 +439,13 @@ class FilterResult:
     support_plane: np.ndarray | None
     removed: dict[str, int] = field(default_factory=dict)
     planes: tuple = ()
-    """kinect2hull.hulls.PlanarObstacle per detected plane (support, floor, walls, ...)."""
+    """kinect2hull.hulls.PlanarObstacle per detected plane (support, floor, walls)."""
     support_kind: str | None = None
     """Role of the support: "floor" or "table" (None: no support)."""
     warnings: tuple[str, ...] = ()
     """Uncertain choices (two support candidates, tilted support, none found)."""
     plane_choice: dict = field(default_factory=dict)
     """How the support was chosen (up and its source, candidates), for the manifest."""
-
-
-def _find_support(
-    pts: np.ndarray, cfg: FilterConfig, rng: np.random.Generator, view: np.ndarray
-):
-    up = None if cfg.support_up is None else np.asarray(cfg.support_up, dtype=np.float64)
-    plane = fit_plane_ransac(
-        pts,
-        cfg.plane_threshold_m,
-        rng,
-        iterations=cfg.plane_iterations,
-        up=up,
-        max_tilt_deg=cfg.plane_max_tilt_deg,
-        viewpoint=view,
-    )
-    if plane is None or len(plane.inliers) < cfg.plane_min_points:
-        return None
-    return plane.equation
-
-
-def _above_support(
-    pts: np.ndarray, plane_eq: np.ndarray | None, cfg: FilterConfig
-) -> np.ndarray:
-    """(n,) bool: points clearly above the support (toward the camera side).
-
-    The support itself, a thin band above it (contact points would glue objects to the
-    table) and everything behind it as seen from the camera are not objects.
-    """
-    if plane_eq is None:
-        return np.ones(len(pts), dtype=bool)
-    sd = pts @ plane_eq[:3] + plane_eq[3]
-    return sd > max(cfg.plane_threshold_m, cfg.plane_clearance_m)
 
 
 def _count_plane_claims(scene: PlaneScene, removed: dict, suffix: str) -> None:
@@ -606,21 +568,17 @@ def _filter_organised(
     if cfg.support_plane:
         gz = np.take(zflat, np.take(gpix, cand))
         pparams = plane_params_for(cfg, cam.camera2world, s)
-        # planar patches: inliers of one plane, linked by image adjacency with a
-        # generous tolerance (grazing walls have wide neighbour spacings)
-        comp_tol = PATCH_TOLERANCE_FACTOR * cluster_tolerance_m(
-            gz, cfg.cluster_tolerance_m, cam.fx, s * cfg.window_px, cfg.cluster_k_sigma
-        )
+        # planar patches: inliers of one plane linked by image adjacency (8-connected
+        # on the grid); on one plane, image neighbours are 3-D neighbours
+        from scipy import ndimage
+
+        eight = np.ones((3, 3), dtype=bool)
 
         def components(sub: np.ndarray) -> np.ndarray:
-            return organised_clusters(
-                gpts,
-                gshape,
-                cand[sub],
-                cfg.cluster_tolerance_m,
-                cfg.window_px,
-                comp_tol[sub],
-            )
+            mask = np.zeros(gshape[0] * gshape[1], dtype=bool)
+            mask[cand[sub]] = True
+            lab, _ = ndimage.label(mask.reshape(gshape), structure=eight)
+            return lab.reshape(-1)[cand[sub]] - 1
 
         area = (s * gz / cam.fx) * (s * gz / cam.fy)
         scene = detect_planes(
@@ -638,7 +596,6 @@ def _filter_organised(
         _count_plane_claims(scene, removed, "_grid")
     else:
         above = np.ones(len(cand), dtype=bool)
-    plane_eq = None if scene is None else scene.support_equation
     cand = cand[above]
     if len(cand) == 0:
         raise NoObjectsError("no points left above the support plane")

@@ -65,10 +65,14 @@ TILT_WARN_UPRIGHT_DEG = 30.0
 #: (a 1.5 deg error spreads a 3 m wide floor over 8 cm: two 3 cm bins still peak).
 COARSE_STEP_DEG = 3.0
 COARSE_BIN_M = 0.03
-COARSE_POINTS = 1000
+COARSE_POINTS = 600
 #: Fine pass around the best coarse direction: spacing and points scored.
-FINE_STEP_DEG = 0.75
-FINE_POINTS = 4000
+FINE_STEP_DEG = 1.0
+FINE_POINTS = 2000
+#: Least-squares refinements fit at most this many inliers.
+REFINE_POINTS = 3000
+#: The search for walls stops after this many RANSAC planes in a row without a patch.
+RANSAC_MAX_MISSES = 3
 #: At most this many horizontal planes.
 MAX_HORIZONTAL = 4
 
@@ -160,15 +164,20 @@ def cone_directions(up: np.ndarray, cone_deg: float, step_deg: float) -> np.ndar
     return np.asarray(out)
 
 
-def _refine(pts: np.ndarray, band: np.ndarray, n: np.ndarray, d: float, iters: int = 3):
-    """Least-squares plane through the band inliers of (n, d), repeated."""
+def _refine(pts: np.ndarray, band: np.ndarray, n: np.ndarray, d: float, iters: int = 2):
+    """Least-squares plane through the band inliers of (n, d), repeated; the fit uses
+    at most REFINE_POINTS inliers (evenly spaced), the inlier test all points."""
     inl = np.abs(pts @ n + d) <= band
     for _ in range(iters):
-        if np.count_nonzero(inl) < 3:
+        idx = np.flatnonzero(inl)
+        if len(idx) < 3:
             break
-        p = pts[inl]
+        if len(idx) > REFINE_POINTS:
+            idx = idx[:: len(idx) // REFINE_POINTS + 1]
+        p = pts[idx]
         c = p.mean(axis=0)
-        nn = np.linalg.svd(p - c, full_matrices=False)[2][-1]
+        q = p - c
+        nn = np.linalg.eigh(q.T @ q)[1][:, 0]
         if nn @ n < 0:
             nn = -nn
         n, d = nn, float(-nn @ c)
@@ -180,10 +189,10 @@ def _best_peak(h: np.ndarray, bin_m: float) -> tuple[int, int, int, float]:
     """Over the columns (directions) of heights h (m, k): the fullest window of two
     adjacent bins of width bin_m: (direction, bin, count, window centre height)."""
     lo = h.min(axis=0)
-    bins = np.floor((h - lo) / bin_m).astype(np.int64)
+    bins = ((h - lo) * np.float32(1.0 / bin_m)).astype(np.int32)
     nb = int(bins.max()) + 2
-    flat = (bins + np.arange(h.shape[1]) * nb).ravel()
-    cnt = np.bincount(flat, minlength=nb * h.shape[1]).reshape(h.shape[1], nb)
+    bins += np.arange(h.shape[1], dtype=np.int32) * nb
+    cnt = np.bincount(bins.ravel(), minlength=nb * h.shape[1]).reshape(h.shape[1], nb)
     score = cnt[:, :-1] + cnt[:, 1:]
     k, j = np.unravel_index(int(np.argmax(score)), score.shape)
     return int(k), int(j), int(score[k, j]), float(lo[k] + (j + 1) * bin_m)
@@ -203,31 +212,38 @@ def horizontal_candidates(
     COARSE_STEP_DEG apart with wide bins, a fine pass around its best direction, then a
     least-squares refinement; the inliers are set aside and the search repeats."""
     coarse = cone_directions(up, cone_deg, COARSE_STEP_DEG)
+    coarse32 = coarse.astype(np.float32)
+    # heights in float32 about a local origin: 1e-7 relative rounding << 1 mm
+    pts32 = (pts - pts.mean(axis=0)).astype(np.float32) if len(pts) else pts
+    shift = pts.mean(axis=0) if len(pts) else np.zeros(3)
     free = np.ones(len(pts), dtype=bool)
     out = []
     thr = float(np.min(band)) if len(band) else 0.01
+    rejected = 0
     for _ in range(2 * max_planes):
-        if len(out) >= max_planes:
+        if len(out) >= max_planes or rejected >= 2:
             break
         idx = np.flatnonzero(free)
         if len(idx) < max(min_points, 3):
             break
         m = min(len(idx), COARSE_POINTS)
         sub = np.sort(rng.choice(idx, m, replace=False)) if m < len(idx) else idx
-        k, _, _, _ = _best_peak(pts[sub] @ coarse.T, COARSE_BIN_M)
+        k, _, _, _ = _best_peak(pts32[sub] @ coarse32.T, COARSE_BIN_M)
         fine = cone_directions(coarse[k], COARSE_STEP_DEG, FINE_STEP_DEG)
         m = min(len(idx), FINE_POINTS)
         sub = np.sort(rng.choice(idx, m, replace=False)) if m < len(idx) else idx
-        h = pts[sub] @ fine.T
+        h = pts32[sub] @ fine.astype(np.float32).T
         kf, _, count, hc = _best_peak(h, thr)
         if count * len(idx) / len(sub) < min_points:
             break
-        n, d, inl = _refine(pts, band, fine[kf], -hc)
+        n, d, inl = _refine(pts, band, fine[kf], -hc - float(fine[kf] @ shift))
         inl &= free
         tilt = np.degrees(np.arccos(np.clip(n @ up, -1, 1)))
         if tilt > cone_deg or np.count_nonzero(inl) < min_points:
             free[sub[np.abs(h[:, kf] - hc) <= thr]] = False  # drop this peak
+            rejected += 1
             continue
+        rejected = 0
         out.append((n, d, inl))
         free &= ~inl
     return out
@@ -241,14 +257,13 @@ def plane_polygon(pts: np.ndarray, n: np.ndarray, d: float) -> tuple[np.ndarray,
     a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     a /= np.linalg.norm(a)
     b = np.cross(n, a)
-    proj = pts - np.outer(pts @ n + d, n)
-    uv = np.stack([proj @ a, proj @ b], axis=1)
+    uv = np.stack([pts @ a, pts @ b], axis=1)  # a, b are orthogonal to n
     try:
         ch = ConvexHull(uv)
     except QhullError:
         return np.zeros((0, 3)), 0.0
     ring = uv[ch.vertices]  # counter-clockwise in (a, b), and a x b = n
-    o = -d * n
+    o = -d * n  # the plane's point nearest the origin: (a, b) coordinates are 0 there
     return o + ring[:, :1] * a + ring[:, 1:] * b, float(ch.volume)
 
 
@@ -542,9 +557,9 @@ def detect_planes(
         from .filters import fit_plane_ransac
 
         pool = ~claimed
-        tries = 0
-        while len(planes) < params.max_planes and tries < 2 * params.max_planes:
-            tries += 1
+        misses = 0  # RANSAC planes in a row without a large patch
+        while len(planes) < params.max_planes and misses < RANSAC_MAX_MISSES:
+            misses += 1
             idx = np.flatnonzero(pool)
             if len(idx) < params.min_points:
                 break
@@ -574,6 +589,7 @@ def detect_planes(
             ):
                 if len(planes) < params.max_planes:
                     add(n, d, patch, patch, kind, len(patch), dict(meta))
+                    misses = 0
     choice = {
         "up": np.round(up, 4).tolist(),
         "up_source": params.up_source,
