@@ -124,16 +124,17 @@ def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
         raise ConfigError("--replay CONTROLLER and -o OUT go together")
     if synthetic is None or robot != "jaco":
         raise ConfigError("--replay: only with --synthetic NAME --robot jaco")
-    from ..live.closed_loop import ClosedLoopConfig, run_closed_loop
+    from ..live.closed_loop import CLOSED_FINGERS_RAD, ClosedLoopConfig, run_closed_loop
     from ..live.pipeline import LiveConfig
     from ..live.record import write_closed_loop
     from ..live.scene import LiveSceneConfig
     from ..live.selffilter import SelfFilterConfig
 
     seed = opts_of(ctx).seed
+    scene = LiveSceneConfig(scenario=synthetic, fingers_rad=CLOSED_FINGERS_RAD)
     cfg = ClosedLoopConfig(controller=controller, fps=fps, latency_s=latency_ms / 1e3,
                            max_time_s=max_time_s, phases="first" if short else "full",
-                           scene=LiveSceneConfig(scenario=synthetic))  # fmt: skip
+                           scene=scene)  # fmt: skip
     live_cfg = LiveConfig(selffilter=SelfFilterConfig(padding_m=padding_m, scale=scale),
                           seed=seed)  # fmt: skip
     run = run_closed_loop(cfg, live_cfg, seed)

@@ -33,6 +33,7 @@ from .sources import Frame
 
 log = logging.getLogger("kinect2hull")
 
+CLOSED_FINGERS_RAD = (1.51, 2.0)  # URDF upper limits: the closed hand of robots.jaco_hand
 PENETRATION_TOL_M = 1e-4  # deeper than 0.1 mm counts (GJK/EPA noise is far below)
 
 
@@ -50,7 +51,10 @@ class ClosedLoopConfig:
     """Stop the run after this much simulated time (None: the script's budget)."""
     phases: str = "full"
     """Script phases: "full" or "first" (the first contour only)."""
-    scene: LiveSceneConfig = field(default_factory=LiveSceneConfig)
+    scene: LiveSceneConfig = field(
+        default_factory=lambda: LiveSceneConfig(fingers_rad=CLOSED_FINGERS_RAD)
+    )
+    """The scene; the drawn hand is closed, as the controller's model."""
 
 
 @dataclass
@@ -93,7 +97,7 @@ def run_closed_loop(
 
     rcfg = ReplayConfig()
     model = demo_model(rcfg)
-    view = RobotInView.named("jaco")  # the self-filter's capsules (every finger state)
+    view = RobotInView(model)  # self-filter with the closed hand's capsules
     scene = LiveScene(cfg.scene, robot=view)
     rng = np.random.default_rng(seed)
     dt = rcfg.dt_s

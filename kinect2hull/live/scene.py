@@ -62,6 +62,9 @@ class LiveSceneConfig:
     """Time the push starts."""
     noise: bool = True
     """Apply the Kinect noise model."""
+    fingers_rad: tuple[float, float] = (0.0, 0.0)
+    """JACO finger joint values (proximal, distal) of the drawn hand: (0, 0) open,
+    (1.51, 2.0) closed (the contour demo's hand)."""
     arm_detail: str = "hull"
     """"hull" (convex hull of each link mesh), "full" (the meshes) or "capsules"."""
     robots_dir: str | None = None
@@ -262,6 +265,9 @@ class LiveScene:
 
         chain, spec, meshes = self._arm_meshes
         values = dict(zip(spec[3], np.asarray(q, dtype=np.float64), strict=True))
+        for i in (1, 2, 3):  # the JACO's three fingers (other robots have no such joints)
+            values[f"j2n6s300_joint_finger_{i}"] = self.cfg.fingers_rad[0]
+            values[f"j2n6s300_joint_finger_tip_{i}"] = self.cfg.fingers_rad[1]
         b2w = self.robot.model.base_transform
         cache: dict[str, np.ndarray] = {}
         out = []
