@@ -100,6 +100,14 @@ def one_layout(seed: int, work: Path, png: bool) -> dict:
     row["skipped"] = list(script.skipped)
     row["skipped_arc_m"] = round(sum(s["arc_m"] for s in script.skipped), 3)
     row["contours_planned"] = len(script.contours)
+    row["contours"] = list(script.contours)
+    row["reachable_m"] = {k: round(v, 3) for k, v in script.reachable_m.items()}
+    # objects IK can reach somewhere whose contour the script does not follow at all
+    row["objects_skipped_though_reachable"] = sum(
+        1
+        for name, length in script.reachable_m.items()
+        if name != "all" and length > 0 and name not in script.contours
+    )
     row["objects_wholly_skipped"] = sum(
         1
         for s in script.skipped
@@ -112,6 +120,8 @@ def one_layout(seed: int, work: Path, png: bool) -> dict:
         row[name] = {
             "status": m["status"],
             "followed": m["fraction_of_contour_followed"],
+            "followed_m": m["contour_followed_m"],
+            "reachable_m": m["contour_reachable_m"],
             "contours": f"{m['contours_completed']}/{m['contours_attempted']}",
             "penetrations_hulls": m["penetrations_hulls"],
             "penetrations_table": m["penetrations_table"],
@@ -202,6 +212,9 @@ def summarise(rows: list[dict]) -> dict:
         if ratios
         else None,
         "objects_wholly_skipped": sum(r.get("objects_wholly_skipped", 0) for r in rows),
+        "objects_skipped_though_reachable": sum(
+            r.get("objects_skipped_though_reachable", 0) for r in rows
+        ),
         "rows": rows,
     }
 

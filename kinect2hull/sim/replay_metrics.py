@@ -12,7 +12,8 @@ Keys (metrics.json per controller, see also `kinect2hull.replay_stage`):
   |error|.
 - contours_attempted / contours_completed (a contour is completed when every arc of
   it that the script follows was completed); fraction_of_contour_followed: tool path
-  followed / reachable contour length (Script.reachable_m), summed over contours.
+  followed / reachable contour length (Script.reachable_m, every contour, followed
+  or not).
 - status: "completed" | "stopped at contact" | "stalled" | "timed out" (first phase
   that was not completed); completion_time_s (None unless completed).
 - tangential_speed_retention, oscillation_per_s, time_sliding_s, stall_time_s,
@@ -57,8 +58,9 @@ def contour_summary(run_: Any, script: Any | None) -> dict[str, Any]:
         p.arc_m * min(1.0, p.travelled_m / p.length_m) if p.length_m > 0 else 0.0
         for p in cont
     )
+    # every reachable contour counts, also one the script could not approach at all
     reachable = (
-        sum(script.reachable_m.get(n, 0.0) for n in names)
+        sum(script.reachable_m.values())
         if script is not None and script.reachable_m
         else sum(p.arc_m for p in cont)
     )
