@@ -66,10 +66,15 @@ def test_distances_match_check_and_follow_transforms(scan_hulls, tmp_path):
         args += ["--sphere", ",".join(repr(float(x)) for x in s)]
     r = CliRunner().invoke(main, args)
     assert r.exit_code in (0, 4), r.output
+    matched = 0
     for p in json.loads(r.output)["pairs"]:
+        if p["hull"] not in d.hull_ids:  # check also reports planar obstacles
+            continue
         i = int(p["primitive"][7:-1])
         j = d.hull_ids.index(p["hull"])
         assert d.distance[6 + i, j] == pytest.approx(p["distance_m"], abs=1e-12)
+        matched += 1
+    assert matched == len(sph) * len(scan_hulls)
     w = d.point_query - d.point_hull
     assert np.allclose(w, d.distance[..., None] * d.normal, atol=1e-9)
     # a rigid motion of hulls and queries together leaves every distance unchanged
