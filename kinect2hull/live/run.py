@@ -100,6 +100,18 @@ def build_source(spec: SourceSpec):
     raise ConfigError(f"source kind {spec.kind!r}: expected recorded|synthetic|camera")
 
 
+def check_spec(spec: SourceSpec) -> None:
+    """Fail early, in the calling process, on what can be known before streaming: the
+    recording's layout, a missing camera package, a robot without joint states."""
+    if spec.kind in ("recorded", "camera"):
+        src = build_source(spec)
+        if spec.robot is not None and getattr(src, "joints", None) is None:
+            raise ConfigError(
+                f"{spec.path}: the robot self-filter needs joint states: give --q, or "
+                "put a joint_states.csv (t,q1,...,qn) beside the recording"
+            )
+
+
 def arm_phantoms(hulls: list, robot, q) -> int:
     """Hulls lying on the arm: most vertices within PHANTOM_NEAR_ARM_M of a capsule
     surface (an object held within 3 cm of the gripper would be counted too: the
@@ -133,6 +145,7 @@ def run_live(
     """Run the live pipeline on `spec`; returns the summary (also OUT/summary.json)."""
     from ..stream import Publisher, encode
 
+    check_spec(spec)
     pub = Publisher(publish) if publish else None
     rec = None
     if out_dir is not None:
@@ -197,6 +210,4 @@ def run_live(
     }
     if rec is not None:
         summary["outputs"] = [str(p) for p in rec.close(summary)]
-    for e in stats.errors:
-        log.warning("live: %s", e)
     return summary
