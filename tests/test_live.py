@@ -204,3 +204,31 @@ def test_closed_loop_needs_its_options():
     r = _cli("live", "--synthetic", "box-bottle-moving", "--robot", "jaco",
              "--replay", "sliding")  # fmt: skip
     assert r.returncode == 2 and "-o OUT" in r.stderr
+
+
+def test_object_hidden_by_the_robot_keeps_its_hulls(static_scene):
+    """Pixels of the box covered by the robot mask (the arm in front): the box keeps
+    the hulls it had instead of shrinking to its visible part."""
+    from kinect2hull.live.incremental import IncrementalState, update
+    from kinect2hull.live.pipeline import PrepareState, prepare
+    from kinect2hull.live.sources import Frame
+
+    cfg = LiveConfig()
+    r = static_scene.render(0.0, None, np.random.default_rng(0))
+    f0 = Frame(0, 0.0, 0.0, r.depth_raw, r.camera)
+    p0, ps = prepare(f0, None, PrepareState(), cfg)
+    args = (r.camera, p0.depth_m.astype(float), p0.plane)
+    fh0, st = update(IncrementalState(), p0.objects, *args, None, cfg.segment,
+                     cfg.incremental, 0)  # fmt: skip
+    box = r.hit_id == 0
+    cols = np.nonzero(box.any(axis=0))[0]
+    hide = box & (np.arange(r.camera.width)[None, :] < np.median(cols))
+    raw = r.depth_raw.copy()
+    raw[hide] = 0
+    p1, _ = prepare(Frame(1, 1 / 30, 0.0, raw, r.camera), None, ps, cfg)
+    fh1, st = update(st, p1.objects, *args, hide, cfg.segment, cfg.incremental, 0)
+    assert fh1.counts["occluded_kept"] == 1 and fh1.counts["segmented"] == 0
+    assert _same(fh0.hulls, fh1.hulls)
+    # without the mask the shrunken box is re-segmented
+    fh2, _ = update(st, p1.objects, *args, None, cfg.segment, cfg.incremental, 0)
+    assert fh2.counts["segmented"] == 1
