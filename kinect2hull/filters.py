@@ -27,6 +27,16 @@ from .planes import (
     to_obstacles,
 )
 
+#: Planar patches are linked at this multiple of the cluster tolerance: their points
+#: already lie on one plane, and a wall seen at 80 deg incidence has neighbours ~6x
+#: farther apart than one facing the camera.
+PATCH_TOLERANCE_FACTOR = 3.0
+
+
+#: Local normals of planar patches from neighbours this many grid nodes apart (10 px
+#: with grid_stride 2: 5.7 cm at 3 m, where the depth noise is ~2 cm).
+NORMAL_BASELINE_NODES = 5
+
 
 # --------------------------------------------------------------------------- image space
 def range_mask(depth_m: np.ndarray, min_m: float, max_m: float) -> np.ndarray:
@@ -381,6 +391,29 @@ def organised_clusters(
     return connected_components(graph, directed=False)[1]
 
 
+def grid_normals(
+    points: np.ndarray, valid: np.ndarray, shape: tuple[int, int], idx: np.ndarray, k: int
+) -> np.ndarray:
+    """(len(idx), 3) unit surface normals at grid nodes idx from the cross product of
+    the central differences k nodes apart along rows and columns (NaN where one of the
+    four neighbours is missing). points : (h*w, 3) grid points; valid : (h*w,) bool."""
+    h, w = shape
+    v, u = np.divmod(idx, w)
+    ok = (u >= k) & (u < w - k) & (v >= k) & (v < h - k)
+    i = np.where(ok, idx, k * w + k)
+    nb = [i + k, i - k, i + k * w, i - k * w]
+    for j in nb:
+        ok &= valid[j]
+    a = np.take(points, nb[0], axis=0) - np.take(points, nb[1], axis=0)
+    b = np.take(points, nb[2], axis=0) - np.take(points, nb[3], axis=0)
+    n = np.cross(a, b)
+    ln = np.linalg.norm(n, axis=1)
+    ok &= ln > 1e-12
+    out = np.full((len(idx), 3), np.nan)
+    out[ok] = n[ok] / ln[ok, None]
+    return out
+
+
 def cluster_tolerance_m(
     depth_m: np.ndarray,
     floor_m: float,
@@ -568,17 +601,22 @@ def _filter_organised(
     if cfg.support_plane:
         gz = np.take(zflat, np.take(gpix, cand))
         pparams = plane_params_for(cfg, cam.camera2world, s)
-        # planar patches: inliers of one plane linked by image adjacency (8-connected
-        # on the grid); on one plane, image neighbours are 3-D neighbours
-        from scipy import ndimage
-
-        eight = np.ones((3, 3), dtype=bool)
+        # planar patches: inliers of one plane linked by image-window adjacency with a
+        # generous 3-D tolerance (a wall at grazing incidence has wide neighbour
+        # spacings; a depth jump still separates a chair seat from the wall behind)
+        comp_tol = PATCH_TOLERANCE_FACTOR * cluster_tolerance_m(
+            gz, cfg.cluster_tolerance_m, cam.fx, s * cfg.window_px, cfg.cluster_k_sigma
+        )
 
         def components(sub: np.ndarray) -> np.ndarray:
-            mask = np.zeros(gshape[0] * gshape[1], dtype=bool)
-            mask[cand[sub]] = True
-            lab, _ = ndimage.label(mask.reshape(gshape), structure=eight)
-            return lab.reshape(-1)[cand[sub]] - 1
+            return organised_clusters(
+                gpts,
+                gshape,
+                cand[sub],
+                cfg.cluster_tolerance_m,
+                cfg.window_px,
+                comp_tol[sub],
+            )
 
         area = (s * gz / cam.fx) * (s * gz / cam.fy)
         scene = detect_planes(
@@ -591,6 +629,7 @@ def _filter_organised(
             components,
             cfg.structure_planes,
             forward=cam.camera2world[:3, 2],
+            normals=grid_normals(gpts, good[gpix], gshape, cand, NORMAL_BASELINE_NODES),
         )
         above = ~scene.claimed
         _count_plane_claims(scene, removed, "_grid")

@@ -45,6 +45,8 @@ TABLE_MIN_HEIGHT_M = 0.2
 #: nor narrower than this many inlier bands (a strip where a wall crosses the plane).
 STRUCTURE_MIN_WIDTH_M = 0.3
 STRIP_WIDTH_BANDS = 4.0
+#: A patch's points' local normals agree with its plane's: median |cos| at least this.
+PATCH_MIN_NORMAL_COS = 0.6
 #: A table the optical axis meets within this range is the one the camera looks at
 #: (a workspace: the Kinect resolves objects on it up to ~2 m).
 TABLE_VIEW_MAX_M = 2.0
@@ -291,12 +293,16 @@ def _patches(
     n: np.ndarray,
     d: float,
     band: np.ndarray,
+    normals: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Connected patches (index arrays) of `members` with surface area >= min_area_m2,
     largest first. A patch's area is the smaller of its points' areas and its convex
     polygon's, and its polygon must be at least max(STRUCTURE_MIN_WIDTH_M,
     STRIP_WIDTH_BANDS x its median inlier band) wide: where a wall crosses another
-    plane's band the inliers form a strip as wide as the wall's depth noise."""
+    plane's band the inliers form a strip as wide as the wall's depth noise. With
+    `normals` (local surface normals, NaN unknown) the patch's median |cos| to the
+    plane normal must reach PATCH_MIN_NORMAL_COS (a strip of a crossing wall has
+    normals across the plane's)."""
     if len(members) == 0:
         return []
     lab = components(members)
@@ -309,8 +315,14 @@ def _patches(
         wmin = max(
             STRUCTURE_MIN_WIDTH_M, STRIP_WIDTH_BANDS * float(np.median(band[patch]))
         )
-        if a >= min_area_m2 and polygon_width_m(poly) >= wmin:
-            out.append((a, int(patch[0]), patch))
+        if a < min_area_m2 or polygon_width_m(poly) < wmin:
+            continue
+        if normals is not None:
+            c = np.abs(normals[patch] @ n)
+            c = c[np.isfinite(c)]
+            if len(c) and float(np.median(c)) < PATCH_MIN_NORMAL_COS:
+                continue
+        out.append((a, int(patch[0]), patch))
     out.sort(key=lambda t: (-t[0], t[1]))
     return [t[2] for t in out]
 
@@ -381,13 +393,15 @@ def detect_planes(
     components: Callable[[np.ndarray], np.ndarray],
     find_structures: bool = True,
     forward: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
 ) -> PlaneScene:
     """Planes of (n, 3) points seen from `view` (see module docstring).
 
     depth : (n,) camera depth of each point (sets its inlier band); area : (n,) surface
     area each point stands for at normal incidence (m^2; divided by the cosine of the
     incidence here); components(idx) -> connected-component labels of the points idx;
-    forward : the camera's optical axis (a table it looks at is preferred as support).
+    forward : the camera's optical axis (a table it looks at is preferred as support);
+    normals : (n, 3) local surface normals (NaN unknown) or None.
     """
     n_pts = len(pts)
     up = np.asarray(params.up, dtype=np.float64)
@@ -397,6 +411,11 @@ def detect_planes(
     ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
     warnings: list[str] = []
     claimed = np.zeros(n_pts, dtype=bool)
+
+    def patches_of(members: np.ndarray, n: np.ndarray, d: float) -> list[np.ndarray]:
+        return _patches(
+            members, eff_area(n), components, params.min_area_m2, pts, n, d, band, normals
+        )
     found: list[dict] = []
 
     def eff_area(n: np.ndarray) -> np.ndarray:
@@ -426,16 +445,7 @@ def detect_planes(
         )
     # support choice among the large horizontal planes facing up
     for f in found:  # connected patches: a slice through walls and clutter has none
-        f["patches"] = _patches(
-            np.flatnonzero(f["inl"]),
-            eff_area(f["n"]),
-            components,
-            params.min_area_m2,
-            pts,
-            f["n"],
-            f["d"],
-            band,
-        )
+        f["patches"] = patches_of(np.flatnonzero(f["inl"]), f["n"], f["d"])
         f["area"] = float(eff_area(f["n"])[f["inl"]].sum())
     ups = [f for f in found if f["facing_up"] and f["patches"]]
     floor = max(ups, key=lambda f: f["cam_height"]) if ups else None
@@ -539,16 +549,7 @@ def detect_planes(
             continue
         patches = f["patches"]
         if f is support:  # its top is claimed: other tops at its height
-            patches = _patches(
-                np.flatnonzero(inl),
-                eff_area(n),
-                components,
-                params.min_area_m2,
-                pts,
-                n,
-                d,
-                band,
-            )
+            patches = patches_of(np.flatnonzero(inl), n, d)
         for patch in patches:
             kind = "table" if f["facing_up"] else "structure"
             add(n, d, patch, patch, kind, len(patch), dict(meta, claim="band"))
@@ -577,16 +578,7 @@ def detect_planes(
             tilt = _tilt_deg(n, up_true)
             kind = "wall" if tilt >= 90.0 - WALL_MAX_TILT_DEG else "structure"
             meta = {"tilt_deg": round(tilt, 2), "horizontal": False, "claim": "band"}
-            for patch in _patches(
-                np.flatnonzero(inl),
-                eff_area(n),
-                components,
-                params.min_area_m2,
-                pts,
-                n,
-                d,
-                band,
-            ):
+            for patch in patches_of(np.flatnonzero(inl), n, d):
                 if len(planes) < params.max_planes:
                     add(n, d, patch, patch, kind, len(patch), dict(meta))
                     misses = 0
