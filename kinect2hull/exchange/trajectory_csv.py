@@ -1,9 +1,11 @@
 """Replay trajectories as CSV: one row per control cycle.
 
-Columns: t_s, q1_rad … qn_rad, ee_x_m, ee_y_m, ee_z_m, commanded twist
-(cmd_vx_m_s … cmd_wz_rad_s), executed twist (exe_vx_m_s … exe_wz_rad_s),
-min_distance_m (smallest signed distance robot ↔ hulls), min_distance_all_m (also
-the table), n_active (binding limitations), phase (index into the script).
+Columns: t_s, q1_rad … qn_rad, ee_x_m, ee_y_m, ee_z_m (the tool point: fingertip
+centre of the closed hand), commanded twist (cmd_vx_m_s … cmd_wz_rad_s) and executed
+twist (exe_vx_m_s … exe_wz_rad_s) of the flange, min_distance_m (smallest signed
+distance robot ↔ hulls), min_distance_all_m (also the table and planes),
+tool_distance_m (tool point ↔ nearest hull), n_active (binding limitations), phase
+(index into the script).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ def trajectory_columns(n_joints: int) -> list[str]:
         + ["ee_x_m", "ee_y_m", "ee_z_m"]
         + [f"cmd_{c}" for c in _TW]
         + [f"exe_{c}" for c in _TW]
-        + ["min_distance_m", "min_distance_all_m", "n_active", "phase"]
+        + ["min_distance_m", "min_distance_all_m", "tool_distance_m", "n_active", "phase"]
     )
 
 
@@ -33,9 +35,12 @@ def write_trajectory_csv(path: str | Path, run) -> Path:
     """Write a `sim.replay.Run` as CSV atomically (deterministic formatting)."""
     n = run.q.shape[1]
     cols = trajectory_columns(n)
+    tool = run.tool_hull_m if len(run.tool_hull_m) == len(run.t_s) else np.full(
+        len(run.t_s), np.inf
+    )
     data = np.column_stack(
         (run.t_s, run.q, run.ee, run.twist_cmd, run.twist_exec, run.min_hull_m,
-         run.min_all_m, run.n_active, run.phase)
+         run.min_all_m, tool, run.n_active, run.phase)
     )  # fmt: skip
     buf = io.StringIO()
     buf.write(",".join(cols) + "\n")

@@ -3,8 +3,11 @@
 Pure helpers of the script builder (`sim.replay_script`): the offset contour of a
 footprint sampled at a fixed step, the IK reachability of every sample
 (`robots.ik.reach`, hand down within the tilt cone, joint limits, singularity margins)
-with continuation from sample to sample, the split into reachable arcs, and the
-clearance of a whole-arm configuration against *every* hull and the table.
+with continuation from sample to sample, the split into reachable arcs, the
+clearance of a whole-arm configuration against *every* hull and plane (`Planner`), and
+the approach, via and transit poses built from them (`Approaches`: a via point the arm
+cannot reach is pulled toward the base or lowered, a transit it cannot make straight
+goes through a via point nearer the base).
 """
 
 from __future__ import annotations
