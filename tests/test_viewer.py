@@ -8,6 +8,7 @@ import base64
 import colorsys
 import io
 import json
+import re
 import shutil
 import socket
 import subprocess
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import zstandard
 from click.testing import CliRunner
 
 from kinect2hull.cli import main
@@ -227,13 +229,24 @@ def test_viewer_page_in_headless_chromium(results, tmp_path):
         finally:
             server.terminate()
             server.wait(timeout=20)
-        # the exported recording opens offline (file://, no server) and shows them too
-        rec = tmp_path / "rec.html"
-        r = CliRunner().invoke(main, ["view", str(replay), "--export", str(rec)])
-        assert r.exit_code == 0, r.output
-        assert "__VISER_EMBED_DATA__" in rec.read_text()
-        browser.call("Page.navigate", url=rec.as_uri())
-        img, counts, _ = _until_colours(browser, objects, 60)
-        assert min(counts.values()) >= MIN_PIXELS, counts
     finally:
         browser.close()
+    # the export: one self-contained page (no external scripts or styles) holding the
+    # recording of the scene: every hull and the arm's links
+    rec = tmp_path / "rec.html"
+    r = CliRunner().invoke(main, ["view", str(replay), "--export", str(rec)])
+    assert r.exit_code == 0, r.output
+    html = rec.read_text()
+    assert not re.search(r"""(src|href)=["']https?://""", html)
+    payload = re.search(r'__VISER_EMBED_DATA__="([^"]+)"', html).group(1)
+    blob = base64.b64decode(payload)
+    inner = zstandard.ZstdDecompressor().decompress(
+        blob[8:], max_output_size=int.from_bytes(blob[:8], "little")
+    )
+    names = set(re.findall(rb"/frame/hulls/[A-Za-z0-9_.-]+", inner))
+    hulls = load_content(scan).frames[0].hulls
+    assert names == {f"/frame/hulls/{h.id}".encode() for h in hulls}
+    from kinect2hull.viewer.app import robots_dir
+
+    if (robots_dir() / "kinova_j2n6s300").is_dir():
+        assert b"/robot/j2n6s300_link_6" in inner

@@ -15,8 +15,10 @@ self-contained page (viser's recording with its client inlined) that opens offli
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -317,7 +319,9 @@ def _server(host: str, port: int):
         import viser
     except ImportError:  # pragma: no cover - a dependency; say how to get it
         raise ConfigError("kinect2hull view needs viser: pip install viser") from None
-    return viser.ViserServer(host=host, port=port, verbose=False)
+    # viser prints its banner on stdout even when not verbose; stdout is for --json
+    with contextlib.redirect_stdout(sys.stderr):
+        return viser.ViserServer(host=host, port=port, verbose=False)
 
 
 def serve(
@@ -343,7 +347,8 @@ def serve(
             viewer.tick(now - last)
             last = now
     finally:
-        server.stop()
+        with contextlib.redirect_stdout(sys.stderr):
+            server.stop()
 
 
 def export_html(content: Content, path: str | Path, max_steps: int = 300) -> Path:
@@ -370,7 +375,8 @@ def export_html(content: Content, path: str | Path, max_steps: int = 300) -> Pat
         rec.insert_sleep(1.0)
         html = rec.as_html()
     finally:
-        server.stop()
+        with contextlib.redirect_stdout(sys.stderr):
+            server.stop()
     return write_text_atomic(path, html)
 
 
