@@ -11,6 +11,11 @@ longer recording. Two figures per engine, medians of `--repeats` runs of
   excluded: what a long recording sees);
 - `e2e_fps_*`: end-to-end, all frames over the whole wall time, start-up included.
 Results of the three engines are checked to be byte-identical.
+
+`fps_bag`: the same frames as a ROS 2 MCAP bag (16UC1 + CameraInfo + TF, written with
+rosbags), `batch BAG` with 1 worker end-to-end (reading and extracting the bag
+included), against `batch` on the frame folders, 1 worker end-to-end, the runs
+alternated (`bag_vs_folders`; target >= 0.9). `--bag-only` measures just these two.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--copies", type=int, default=8)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--bag-only", action="store_true", help="only fps_bag vs folders")
     args = ap.parse_args()
 
     from kinect2hull.batch import BatchConfig, run_batch
@@ -51,6 +57,8 @@ def main() -> None:
             "2_workers": BatchConfig(workers=2, force=True),
             "dask_2_workers": BatchConfig(workers=2, engine="dask", force=True),
         }
+        if args.bag_only:
+            runs = {}
         fps, e2e, outputs = {}, {}, {}
         for name, cfg in runs.items():
             ts, steady = [], []
@@ -77,9 +85,15 @@ def main() -> None:
                 p.relative_to(tmp / name): p.read_bytes()
                 for p in sorted((tmp / name / "frames").glob("*/hulls.json"))
             }
-        identical = (
-            outputs["1_worker"] == outputs["2_workers"] == outputs["dask_2_workers"]
-        )
+        identical = len({repr(sorted(o.items())) for o in outputs.values()}) == 1
+        fps_bag, fps_dir = _bag_fps(seq, tmp, n, args.repeats)
+    if args.bag_only:
+        ratio = round(fps_bag / fps_dir, 3)
+        folder = round(fps_dir, 3)
+        fb = round(fps_bag, 3)
+        res = {"frames": n, "fps_folders": folder, "fps_bag": fb}
+        print(json.dumps({**res, "bag_vs_folders": ratio}))
+        return
     out = {
         "frames": n,
         "fps_1_worker": round(fps["1_worker"], 3),
@@ -92,9 +106,43 @@ def main() -> None:
         "e2e_fps_dask_2_workers": round(e2e["dask_2_workers"], 3),
         "e2e_speedup_2_workers": round(e2e["2_workers"] / e2e["1_worker"], 3),
         "identical_results": identical,
-        "targets": {"speedup_2_workers": 1.7, "dask_within": 0.15},
+        "fps_bag": round(fps_bag, 3),
+        "bag_vs_folders": round(fps_bag / fps_dir, 3),
+        "targets": {"speedup_2_workers": 1.7, "dask_within": 0.15, "bag_vs_folders": 0.9},
     }
     print(json.dumps(out, indent=None if args.json else 2))
+
+
+def _bag_fps(seq: Path, tmp: Path, n: int, repeats: int) -> tuple[float, float]:
+    """(fps of `batch BAG`, fps of `batch` on the frame folders), 1 worker, end-to-end,
+    runs alternated so that both see the same machine load."""
+    from kinect2hull.bag_stage import batch_bag
+    from kinect2hull.batch import BatchConfig, run_batch
+    from kinect2hull.config import FilterConfig, IngestConfig
+    from kinect2hull.exchange.camera_json import read_camera
+    from kinect2hull.exchange.images import read_depth_raw
+    from kinect2hull.exchange.rosbag import BagSelection
+    from kinect2hull.exchange.rosbag_write import DEPTH_TOPIC, write_bag
+    from kinect2hull.segment import SegmentConfig
+
+    frames = [
+        (read_depth_raw(f / "depth.png"), read_camera(f / "camera.json"), None)
+        for f in sorted(seq.iterdir())
+    ]
+    bag = write_bag(tmp / "rec_bag", frames, ros=2, storage="mcap")
+    cfgs = (IngestConfig(), FilterConfig(), SegmentConfig(), 0)
+    bcfg = BatchConfig(workers=1, force=True)
+    t_bag, t_dir = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        s = batch_bag(bag, BagSelection(DEPTH_TOPIC), tmp / "bag_out", *cfgs, bcfg)
+        t_bag.append(time.perf_counter() - t0)
+        assert s["n_ok"] == n, s
+        t0 = time.perf_counter()
+        s = run_batch(seq, tmp / "dir_out", *cfgs, bcfg)
+        t_dir.append(time.perf_counter() - t0)
+        assert s["n_ok"] == n, s
+    return n / float(np.median(t_bag)), n / float(np.median(t_dir))
 
 
 if __name__ == "__main__":
