@@ -15,7 +15,8 @@ from kinect2hull.errors import DataError
 from kinect2hull.filters import cluster_tolerance_m, organised_clusters
 from kinect2hull.hulls import PlanarObstacle, hull_from_points
 from kinect2hull.noise import axial_sigma_m, quantise_disparity
-from kinect2hull.planes import PlaneParams, cone_directions, detect_planes
+from kinect2hull.plane_search import cone_directions
+from kinect2hull.planes import PlaneParams, detect_planes
 
 VIEW = np.zeros(3)
 UP_IMAGE = np.array([0.0, -1.0, 0.0])  # camera optical frame: +y down
