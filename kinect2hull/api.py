@@ -99,9 +99,11 @@ def hulls_from_depth(
     config : HullsConfig (defaults: the CLI's defaults, seed 0).
     color : optional (h, w, 3) uint8 RGB (not needed for the hulls).
 
-    Returns a HullSet in the world frame, metres. An empty scene (nothing above the
-    support plane) gives an empty HullSet and a warning on the "kinect2hull" logger, as
-    the CLI does. Raises DataError for unusable input (wrong size, no valid depth).
+    Returns a HullSet in the world frame, metres: the hulls and the planar obstacles
+    (support, floor, walls) as scan-to-hulls writes them. An empty scene (nothing
+    above the support plane) gives an empty HullSet and a warning on the "kinect2hull"
+    logger, as the CLI does. Raises DataError for unusable input (wrong size, no
+    valid depth).
     """
     from dataclasses import replace
 
@@ -126,7 +128,7 @@ def hulls_from_depth(
         log.warning("hulls_from_depth: empty scene: %s", exc)
         return HullSet()
     _, dec = _segment(cloud, res.objects, res.support_plane, cfg.segment, cfg.seed)
-    return HullSet(tuple(dec.hulls))
+    return HullSet(tuple(dec.hulls), tuple(getattr(res, "planes", ()) or ()))
 
 
 def load_hulls(path: str | Path) -> HullSet:

@@ -38,6 +38,9 @@ def test_hulls_from_depth_equals_scan_to_hulls(scan_hulls):
     for a, b in zip(hs, scan_hulls, strict=True):
         assert a.id == b.id
         assert np.allclose(a.vertices, b.vertices, atol=1e-9)  # file: 1e-9 m rounding
+    assert [(p.id, p.kind) for p in hs.planes] == [
+        (p.id, p.kind) for p in scan_hulls.planes
+    ]
     # float metres (as depth_to_m scales millimetres) give the same hulls
     cam = json.loads((SCAN / "camera.json").read_text())
     hm = kinect2hull.hulls_from_depth(depth.astype(np.float64) * (1.0 / 1000.0), cam)
