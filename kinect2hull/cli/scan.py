@@ -194,6 +194,9 @@ def scan_to_hulls_cmd(
     if bag is not None:
         from ..bag_stage import scan_bag
 
+        if depth or color or camera:
+            raise ConfigError("--depth/--color/--camera: not with a ROS bag input")
+
         s = scan_bag(
             frame, bag[0], out, _ingest_cfg(kwargs),
             config_from_options(FilterConfig, FilterConfig(), kwargs),
