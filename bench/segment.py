@@ -6,7 +6,14 @@ ground truth of the synthetic box-bottle scene and its 8-frame sequence; on the 
 frames (TUM fr2 desk, PCL milk/bottles) it reports time, hull count and the fraction
 of observed object points inside the hulls.
 
+It also scores the hulls of generated tabletops (`synth --layout random`, seeds fixed,
+plus the named occlusion layouts) against their exact meshes: full-surface coverage,
+volume recall, seen-free volume (hull volume the noise-free depth shows empty / true
+volume), excess volume, phantoms, cut error of two-part objects; `--holdout` adds the
+seeds kept aside while tuning (run them only at the end).
+
     OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json
+    OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only --holdout
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,9 +34,11 @@ import numpy as np  # noqa: E402
 
 from kinect2hull import pipeline  # noqa: E402
 from kinect2hull.config import FilterConfig, IngestConfig  # noqa: E402
+from kinect2hull.errors import DataError  # noqa: E402
 from kinect2hull.evaluate import (  # noqa: E402
     EvalConfig,
     TrueObject,
+    View,
     evaluate_hulls,
     evaluate_points,
 )
@@ -92,6 +102,130 @@ def score(hulls, truth, frame) -> dict:
     }
 
 
+DEV_SEEDS = tuple(range(1, 25))
+"""Random layouts looked at while developing."""
+HOLDOUT_SEEDS = (101, 102, 103, 104, 105, 106)
+"""Random layouts kept aside: run only with --holdout, at the end."""
+NAMED = ("occluder", "l-endon", "touching-boxes", "box-wall", "laptop")
+
+
+def truth_of(folder: Path):
+    """Ground truth of a synthetic frame folder: objects (with parts) and the view."""
+    from kinect2hull.exchange.scene_json import read_scene_surfaces
+
+    gt, rest = read_scene(folder / "scene.json")
+    truth = [
+        TrueObject(
+            o.name,
+            o.vertices,
+            o.faces,
+            kind=o.kind,
+            parts=tuple((p.vertices, p.faces) for p in o.parts),
+            volume_m3=o.volume_m3,
+        )
+        for o in gt
+    ]
+    meshes, _, _ = read_scene_surfaces(folder / "scene.json")
+    return truth, [(m.vertices, m.faces) for m in meshes], rest
+
+
+def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
+    """synth -> filter -> segment -> evaluate for one layout; per-object rows."""
+    from kinect2hull.synth import SynthConfig
+
+    folder = tmp / f"{layout}-{seed}"
+    pipeline.run_synth(folder, SynthConfig(), seed, 1, layout=layout)
+    truth, surfaces, rest = truth_of(folder)
+    try:
+        frame = load(folder)
+    except DataError as exc:  # nothing left after filtering: every object missed
+        missed = {"coverage": 0.0, "volume_recall": 0.0, "seen_free_volume": 0.0,
+                  "excess_volume": 0.0, "parts": 0}  # fmt: skip
+        return {"ms": None, "error": str(exc), "phantoms": 0, "penetration_m": 0.0,
+                "objects": [{"name": t.name, "kind": t.kind, **missed}
+                            for t in truth]}  # fmt: skip
+    ms, hulls = timed(frame, cfg, 1)
+    view = View(frame[1].center_world, surfaces)
+    r = evaluate_hulls(
+        hulls,
+        truth,
+        np.random.default_rng(0),
+        EvalConfig(n_volume_samples=60000, n_recall_samples=10000),
+        view=view,
+        support_plane=np.asarray(rest["support_plane"]),
+    )
+    return {
+        "ms": round(ms, 1),
+        "phantoms": r["phantom_hulls"],
+        "penetration_m": r["support_penetration_m"],
+        "objects": r["objects"],
+    }
+
+
+def summarise(frames: list[dict]) -> dict:
+    """The issue's keys over a family of layouts (and per object kind)."""
+    objs = [o for f in frames for o in f["objects"]]
+    if not objs:
+        return {"n": 0}
+
+    def col(key, rows=objs):
+        return np.array([float(o.get(key) or 0.0) for o in rows])
+
+    cov, rec, free, exc = (col(k) for k in
+                           ("coverage", "volume_recall", "seen_free_volume",
+                            "excess_volume"))  # fmt: skip
+    cuts = [o["cut_error_m"] for o in objs if "cut_error_m" in o]
+    kinds = {}
+    for k in sorted({o["kind"] for o in objs}):
+        rows = [o for o in objs if o["kind"] == k]
+        kinds[k] = {
+            "n": len(rows),
+            "full_cov_min": round(float(col("coverage", rows).min()), 4),
+            "full_cov_median": round(float(np.median(col("coverage", rows))), 4),
+            "recall_min": round(float(col("volume_recall", rows).min()), 4),
+            "recall_median": round(float(np.median(col("volume_recall", rows))), 4),
+        }
+    ms = [f["ms"] for f in frames if f.get("ms") is not None]
+    return {
+        "n": len(frames),
+        "objects": len(objs),
+        "full_cov_min": round(float(cov.min()), 4),
+        "full_cov_median": round(float(np.median(cov)), 4),
+        "objects_cov_below_99": int(np.count_nonzero(cov < 0.99)),
+        "recall_min": round(float(rec.min()), 4),
+        "seen_free_max": round(float(free.max()), 4),
+        "seen_free_median": round(float(np.median(free)), 4),
+        "excess_median": round(float(np.median(exc)), 3),
+        "excess_max": round(float(exc.max()), 3),
+        "phantoms": int(sum(f["phantoms"] for f in frames)),
+        "support_penetration_max_m": round(
+            float(max(f["penetration_m"] for f in frames)), 4
+        ),
+        "cut_error_median_m": (
+            round(float(np.median([c for c in cuts if c is not None])), 4)
+            if any(c is not None for c in cuts) else None),
+        "cuts_missing": int(sum(c is None for c in cuts)),
+        "ms_median": round(float(np.median(ms)), 1) if ms else None,
+        "filter_failures": int(sum("error" in f for f in frames)),
+        "per_kind": kinds,
+    }  # fmt: skip
+
+
+def layouts_report(cfg: SegmentConfig, holdout: bool) -> dict:
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        rand = [layout_frame("random", s, cfg, tmp) for s in DEV_SEEDS]
+        out["random_layouts"] = {"seeds": list(DEV_SEEDS), **summarise(rand)}
+        out["named_layouts"] = {
+            n: summarise([layout_frame(n, 0, cfg, tmp)]) for n in NAMED
+        }
+        if holdout:
+            held = [layout_frame("random", s, cfg, tmp) for s in HOLDOUT_SEEDS]
+            out["holdout_layouts"] = {"seeds": list(HOLDOUT_SEEDS), **summarise(held)}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON only")
@@ -100,9 +234,26 @@ def main() -> None:
     ap.add_argument(
         "--coacd-real", action="store_true", help="also run coacd on real frames"
     )
+    ap.add_argument(
+        "--layouts-only", action="store_true", help="only the generated layouts"
+    )
+    ap.add_argument(
+        "--holdout", action="store_true", help="also the held-out layout seeds"
+    )
+    ap.add_argument(
+        "--no-carving",
+        action="store_true",
+        help="layouts with free_space_carving=False (the fixed completion rules)",
+    )
     args = ap.parse_args()
 
     wcfg, ccfg = SegmentConfig(), SegmentConfig(method="coacd")
+    lcfg = SegmentConfig(free_space_carving=not args.no_carving)
+    if args.layouts_only:
+        rep = layouts_report(lcfg, args.holdout)
+        rep["load_average"] = [round(x, 2) for x in os.getloadavg()]
+        print(json.dumps(rep, indent=2, sort_keys=True))
+        return
     gt, _ = read_scene(SCANS / "box_bottle" / "scene.json")
     truth = [TrueObject(o.name, o.vertices, o.faces) for o in gt]
 
@@ -182,6 +333,7 @@ def main() -> None:
             )
         real[name] = row
     out["real"] = real
+    out.update(layouts_report(lcfg, args.holdout))
     out["load_average"] = [round(x, 2) for x in os.getloadavg()]
     out["targets"] = {
         "wcseg_median_ms_max": 150,

@@ -62,8 +62,8 @@ class CompletionParams:
     silhouette_px: float
     flat_top_slab_m: float = 0.01
     flat_top_fraction: float = 0.6
-    occluded_extent_factor: float = 1.0
-    max_source_points: int = 300
+    occluded_extent_factor: float = 2.0
+    max_source_points: int = 200
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -234,6 +234,40 @@ def _sources(pts: np.ndarray, k: int) -> np.ndarray:
     return np.vstack([_hull_vertices(pts), pts[::step]])
 
 
+def _slice_thickness(
+    pts: np.ndarray,
+    up: np.ndarray,
+    view: np.ndarray,
+    across: np.ndarray,
+    g: float,
+    p: CompletionParams,
+    slab_m: float = 0.02,
+) -> float:
+    """The depth prior per horizontal slab: T = depth_factor * width - seen depth in
+    each slab of `slab_m` height with enough points, the median over the slabs (or the
+    whole part's figure when larger).
+
+    One figure for the whole part is fooled by what is seen of its top: a bottle seen
+    from above shows its shoulder right to the back, so the whole part looks as deep as
+    wide and T vanishes, while its body's back half is hidden. Per slab the body keeps
+    its own width and seen depth (T ~ its radius)."""
+    h = pts @ up
+    k = np.floor((h - h.min()) / slab_m).astype(np.int64)
+    whole = p.depth_factor * (float(np.ptp(pts @ across)) + 2 * g) - float(
+        np.ptp(pts @ view)
+    )
+    per_slab = []
+    for s in np.unique(k):
+        sel = k == s
+        if np.count_nonzero(sel) < 8:
+            continue
+        q = pts[sel]
+        w = float(np.ptp(q @ across)) + 2 * g
+        per_slab.append(p.depth_factor * w - float(np.ptp(q @ view)))
+    # the median slab: the body's own figure, not a noisy end slab's
+    return max(whole, float(np.median(per_slab))) if per_slab else whole
+
+
 def complete_carved(
     points: np.ndarray,
     eye: np.ndarray,
@@ -258,7 +292,8 @@ def complete_carved(
        also stop on seen surfaces of other things (`owner_id`: the table at its foot);
     2. away from the camera by the thickness prior T (module docstring: depth ~ width,
        minus what is seen; the minimum thickness when a flat top is seen over most of
-       the width of a part that reaches the support), clipped the same way;
+       the width of a part that reaches the support), each point along its own
+       viewing ray made horizontal, clipped the same way;
     3. silhouette growth by `silhouette_px` pixels across and up (inside the
        min-filtered band, so never into seen-free space);
     4. straight down to `ground_below_m` below the support plane, clipped: a part
@@ -276,15 +311,15 @@ def complete_carved(
     reach = p.occluded_extent_factor * extent
     grown = [src]
     if reach > 0 and own_part is not None:  # a sweep needs the part's own pixels
-        for d in (across, -across, -view):
+        for d in (across, -across, -view, view):
             grown.append(free.clip(src, src + reach * d, step, owner_id, own_part))
     e = np.vstack(grown)
     e = _hull_vertices(e)
     width = float(np.ptp(e @ across)) + 2.0 * g
-    seen_depth = float(np.ptp(e @ view))
     t = float(
-        np.clip(p.depth_factor * width - seen_depth, p.min_thickness_m, p.max_thickness_m)
-    )
+        np.clip(_slice_thickness(pts, up, view, across, g, p),
+                p.min_thickness_m, p.max_thickness_m)
+    )  # fmt: skip
     stands = False
     flat_top = False
     if plane is not None:
@@ -299,7 +334,14 @@ def complete_carved(
         flat_top = top_depth >= p.flat_top_fraction * width
         if flat_top and stands:
             t = p.min_thickness_m
-    out = np.vstack([e, free.clip(e, e + t * view, step, owner_id)])
+    # each point goes back along its own viewing ray made horizontal: a silhouette
+    # point then stays on its silhouette (the object lies within the cone of its
+    # outline), where one common direction would leave it into seen-free space
+    ray = e - eye
+    ray = ray - (ray @ up)[:, None] * up
+    nr = np.linalg.norm(ray, axis=1, keepdims=True)
+    back = np.where(nr > 1e-6, ray / np.maximum(nr, 1e-12), view)
+    out = np.vstack([e, free.clip(e, e + t * back, step, owner_id)])
     out = _hull_vertices(out)
     if g > 0:
         out = np.vstack([out + g * across, out - g * across])

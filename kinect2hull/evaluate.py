@@ -20,9 +20,10 @@ Definitions (all world frame, metres):
   Monte-Carlo samples uniform inside the true mesh, plane tolerance `INSIDE_TOL_M`).
 - seen_free_volume (with a `View` of the scene): volume of the object's assigned hulls
   that lies in space the noise-free ground-truth depth shows empty, divided by the
-  object's true volume. A point x is seen free when the camera ray toward it hits a
-  true surface more than the noise band 3 sigma_z(range) before reaching x (exact ray
-  casting of every scene mesh, so it is the geometry's free space, not the pixel grid's).
+  object's true volume. A point x is seen free when the camera ray toward it meets the
+  first true surface more than the noise band (`seen_free_tol_m` + `seen_free_sigma`
+  sigma_z(range): the band the segmentation itself allows) beyond x (exact ray casting
+  of every scene mesh, so it is the geometry's free space, not the pixel grid's).
 - cut_error_m (multi-part objects, whose parts the scene lists): every true surface
   sample goes to the assigned hull it lies deepest in, every hull to the true part that
   holds most of its samples; a sample whose hull belongs to another part is mislabelled
@@ -57,12 +58,14 @@ class EvalConfig:
     """Plane tolerance of `coverage_margin`."""
     phantom_tol_m: float = 0.005
     """A hull within this distance of a true surface touches it (not a phantom)."""
-
-
     n_recall_samples: int = 20000
     """Monte-Carlo samples inside each true solid for the volume recall."""
+    seen_free_tol_m: float = 0.006
+    """Constant part of the seen-free test's noise band (the segmentation's
+    `free_space_tol_m`: a hull may reach this far into seen-free space)."""
     seen_free_sigma: float = 3.0
-    """Noise band of the seen-free test, in multiples of the Kinect sigma_z(range)."""
+    """Multiple of the Kinect sigma_z(range) added to the band (the segmentation's
+    `free_space_tol_sigma`)."""
 
 
 @dataclass(frozen=True)
@@ -206,7 +209,9 @@ def surface_samples(
     return np.vstack(pts), np.concatenate(lab)
 
 
-def seen_free(view: View, points: np.ndarray, sigma: float) -> np.ndarray:
+def seen_free(
+    view: View, points: np.ndarray, sigma: float, tol_m: float = 0.0
+) -> np.ndarray:
     """(n,) bool: world points the noise-free camera sees to be empty (module doc)."""
     import open3d as o3d
 
@@ -222,7 +227,7 @@ def seen_free(view: View, points: np.ndarray, sigma: float) -> np.ndarray:
     scene = _raycasting_scene(view.surfaces)
     rays = np.hstack([np.broadcast_to(eye, pts.shape), u]).astype(np.float32)
     t = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
-    band = sigma * axial_sigma_m(r, np.zeros(len(r)))
+    band = tol_m + sigma * axial_sigma_m(r, np.zeros(len(r)))
     # the ray reached beyond x by more than the band (or hit nothing at all): x is
     # empty; a hit before x (or within the band) leaves x hidden or on the surface
     return ~(t <= r + band)
@@ -343,7 +348,7 @@ def seen_free_volume(
         return 0.0
     x = lo + rng.random((config.n_volume_samples, 3)) * (hi - lo)
     x = x[inside_any(hulls, x, tol_m=0.0)]
-    free = seen_free(view, x, config.seen_free_sigma)
+    free = seen_free(view, x, config.seen_free_sigma, config.seen_free_tol_m)
     return box * float(np.count_nonzero(free)) / config.n_volume_samples
 
 

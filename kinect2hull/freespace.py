@@ -91,6 +91,14 @@ class FreeSpace:
         owner_id: int | None,
         own_part: np.ndarray | None = None,
     ) -> np.ndarray:
+        return self._classify(points_world, owner_id, own_part)[0]
+
+    def _classify(
+        self,
+        points_world: np.ndarray,
+        owner_id: int | None,
+        own_part: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(n,) bool: where a completion path must stop.
 
         Always at seen-free samples. With `owner_id` (object index) also on a seen
@@ -103,7 +111,7 @@ class FreeSpace:
         d = self.depth.reshape(-1).take(flat).astype(np.float64)
         out = ok & (d > 0) & (d > z + band)
         if owner_id is None or self.raw is None or self.owner is None:
-            return out
+            return out, np.zeros(len(out), dtype=bool)
         dr = self.raw.reshape(-1).take(flat).astype(np.float64)
         mine = self.owner.reshape(-1).take(flat) == owner_id + 1
         if own_part is not None:
@@ -111,12 +119,12 @@ class FreeSpace:
             # behind something nearer (an occluder), never over seen surfaces or holes
             mine = own_part.take(flat)
             hidden = (dr > 0) & (dr < z - band)
-            return out | (ok & ~mine & ~hidden)
+            return out | (ok & ~mine & ~hidden), ok & mine
         out |= ok & (dr > 0) & (np.abs(dr - z) <= band) & ~mine
         # a pixel without depth beside an object is mostly the IR projector's shadow
         # on the background (the camera sees that surface, unlit): no path enters it
         out |= ok & (dr <= 0) & ~mine
-        return out
+        return out, ok & mine
 
     def free(self, points_world: np.ndarray) -> np.ndarray:
         """(n,) bool: world points the camera saw to be empty (beyond the band)."""
@@ -147,21 +155,35 @@ class FreeSpace:
         length = float(np.linalg.norm(b - a, axis=1).max())
         n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
         t = np.arange(1, n + 1, dtype=np.float64) / n
-        x = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
-        free = self.blocked(x.reshape(-1, 3), owner_id, own_part).reshape(len(a), n)
-        stay = np.zeros(len(a), dtype=bool)
+        keep = np.ones(len(a))
+        rows = np.arange(len(a))
         if own_part is not None:
-            _, ok, flat, _ = self._project(x.reshape(-1, 3))
-            inside = (ok & own_part.take(flat)).reshape(len(a), n)
-            free |= inside & (np.arange(n) >= neutral_steps)[None, :]
-            first_block = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
-            # a sweep that never got behind an occluder does not move at all
-            occluded = ~free & ~inside
-            reached = np.where(occluded.any(axis=1), np.argmax(occluded, axis=1), n)
-            stay = reached >= first_block
-        first = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
-        keep = np.where(first > 0, t[np.maximum(first - 1, 0)], 0.0)
-        keep[stay] = 0.0
+            # only points that leave their own pixels within the neutral samples can
+            # sweep: test those samples for every path first, the rest only for them
+            m = min(n, neutral_steps + 1)
+            x = a[:, None, :] + t[None, :m, None] * (b - a)[:, None, :]
+            blk, mine = self._classify(x.reshape(-1, 3), owner_id, own_part)
+            leaves = (~mine.reshape(len(a), m)).any(axis=1)
+            keep[~leaves] = 0.0
+            rows = np.flatnonzero(leaves)
+        if len(rows):
+            a_, b_ = a[rows], b[rows]
+            x = a_[:, None, :] + t[None, :, None] * (b_ - a_)[:, None, :]
+            blk, mine = self._classify(x.reshape(-1, 3), owner_id, own_part)
+            free = blk.reshape(len(rows), n)
+            stay = np.zeros(len(rows), dtype=bool)
+            if own_part is not None:
+                inside = mine.reshape(len(rows), n)
+                free |= inside & (np.arange(n) >= neutral_steps)[None, :]
+                first_block = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
+                # a sweep that never got behind an occluder does not move at all
+                occluded = ~free & ~inside
+                reached = np.where(occluded.any(axis=1), np.argmax(occluded, axis=1), n)
+                stay = reached >= first_block
+            first = np.where(free.any(axis=1), np.argmax(free, axis=1), n)
+            k = np.where(first > 0, t[np.maximum(first - 1, 0)], 0.0)
+            k[stay] = 0.0
+            keep[rows] = k
         return a + keep[:, None] * (b - a)
 
 

@@ -156,7 +156,7 @@ class SegmentConfig:
     space and grows into occluded (unknown) space (`completion.complete_carved`);
     False restores the fixed rules (extrusion, drop when the lowest point is within
     `ground_contact_m` of the support)."""
-    occluded_extent_factor: float = 1.0
+    occluded_extent_factor: float = 2.0
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner)."""
 

@@ -1,8 +1,11 @@
 """The shipped box-bottle sample scan end to end (filter output -> hulls -> metrics).
 
-Regression guard for the issue's targets on the sample: box one piece, bottle body +
-neck, coverage of the true surface >= 99.5 % with margin 0, excess volume <= 1.6, no
-phantom hull. (Speed is measured in bench/segment.py, not here.)
+Regression guard for the targets on the sample: box one piece, bottle body + neck,
+coverage of the true surface >= 99.5 % with margin 0 and volume recall >= 99.5 %,
+excess volume <= 1.8 per object (the occlusion issue's per-object maximum: its
+completion gives a body of revolution a thickness from its own slabs, about its
+radius, so the sample bottle went from 1.51 to about 1.64), no phantom hull. (Speed
+is measured in bench/segment.py, not here.)
 """
 
 from __future__ import annotations
@@ -51,4 +54,5 @@ def test_sample_scan_meets_targets():
     assert rows["box"]["parts"] == 1 and 2 <= rows["bottle"]["parts"] <= 3
     for row in rows.values():
         assert row["coverage"] >= 0.995
-        assert row["excess_volume"] <= 1.6
+        assert row["excess_volume"] <= 1.8
+        assert row["volume_recall"] >= 0.995
