@@ -99,15 +99,27 @@ def _planes_of(doc: dict, hulls: list[Hull], manifest: dict | None) -> list:
     return out
 
 
-def _label_points(points: np.ndarray, hulls: list[Hull]) -> np.ndarray:
-    """(n,) object index of each point's nearest hull (by its plane bound, which is
-    exact inside a hull and close outside it)."""
+def _label_points(points: np.ndarray, hulls: list[Hull], k: int = 4) -> np.ndarray:
+    """(n,) object index of each point's nearest hull by its plane bound (exact inside a
+    hull, close outside), among the `k` hulls with the nearest centroids (a KD-tree
+    keeps this ~k plane tests per point instead of one per hull)."""
+    from scipy.spatial import cKDTree
+
+    if not hulls:
+        return np.full(len(points), -1, dtype=np.int64)
+    k = min(k, len(hulls))
+    _, cand = cKDTree(np.array([h.centroid for h in hulls])).query(points, k=k)
+    cand = np.asarray(cand).reshape(len(points), k)
     best = np.full(len(points), np.inf)
     obj = np.full(len(points), -1, dtype=np.int64)
-    for h in hulls:
-        d = h.signed_distance_bound(points)
-        take = d < best
-        best[take], obj[take] = d[take], h.object
+    for j, h in enumerate(hulls):
+        rows = np.flatnonzero((cand == j).any(axis=1))
+        if not len(rows):
+            continue
+        d = h.signed_distance_bound(points[rows])
+        take = d < best[rows]
+        best[rows[take]] = d[take]
+        obj[rows[take]] = h.object
     return obj
 
 
