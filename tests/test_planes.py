@@ -295,3 +295,52 @@ def test_bounded_plane_rows_in_check_and_the_controllers():
     np.testing.assert_array_equal(hs.in_bounds(centres, 0.2), [True, False, True])
     # within the activation distance of the polygon's edge it still counts
     assert hs.in_bounds(np.array([[0.9, 1.15, 1.0]]), 0.2)[0]
+
+
+def test_controller_plane_rows_only_over_the_polygon():
+    from kinect2hull.control import Environment, HalfSpace
+    from kinect2hull.control.limitations import (
+        KIND_PLANE,
+        LimitationConfig,
+        gather,
+        kinematics,
+    )
+    from kinect2hull.robots import get_robot
+
+    model = get_robot("jaco")
+    cfg = LimitationConfig()
+    q = model.configuration("home")
+    kin = kinematics(model, q, cfg)
+    ends = kin.frames[model.geometry_links][:, :3, 3]
+    h = float(ends[:, 2].max()) + 0.05  # a ceiling just above the arm
+    normal, offset = np.array([0.0, 0.0, -1.0]), h
+
+    def rows(polygon):
+        env = Environment(None, (HalfSpace(normal, offset, (0, 1), "lid", polygon),))
+        lim = gather(model, q, env, cfg, kin, with_limits=False)
+        return int(np.count_nonzero(lim.kind == KIND_PLANE))
+
+    over = np.array([[-2, -2, h], [2, -2, h], [2, 2, h], [-2, 2, h]], float)
+    away = over + [5.0, 0.0, 0.0]  # the same lid, 3 m beside the arm
+    assert rows(None) > 0 and rows(over) == rows(None)
+    assert rows(away) == 0
+
+
+def test_check_cli_reports_a_sphere_behind_a_wall(tmp_path):
+    from click.testing import CliRunner
+
+    from kinect2hull.cli import main
+    from kinect2hull.exchange.hulls_json import write_hulls
+
+    p = write_hulls(tmp_path / "hulls.json", [_hull()], [_plane()])
+    run = CliRunner().invoke
+    ok = run(main, ["--json", "check", str(p), "--sphere", "0.9,0,1,0.05"])
+    assert ok.exit_code == 0, ok.output
+    doc = json.loads(ok.stdout)
+    wall = [q for q in doc["pairs"] if q["hull"] == "plane0"]
+    assert doc["n_planes"] == 1 and len(wall) == 1
+    assert wall[0]["distance_m"] == pytest.approx(0.05)
+    bad = run(main, ["check", str(p), "--sphere", "1.05,0,1,0.05"])
+    assert bad.exit_code == 4
+    beside = run(main, ["check", str(p), "--sphere", "1.05,5,1,0.05"])
+    assert beside.exit_code == 0  # behind the plane but beyond its polygon
