@@ -268,6 +268,26 @@ def _slice_thickness(
     return max(whole, float(np.median(per_slab))) if per_slab else whole
 
 
+def _top_seen_through(
+    top: np.ndarray,
+    view: np.ndarray,
+    across: np.ndarray,
+    width: float,
+    g: float,
+    step: float,
+    free: FreeSpace,
+) -> bool:
+    """Whether a part's top outlines its whole footprint: the top is as wide as the
+    part and the camera sees the background just behind its far edge (a wide box
+    seen face-on, whose top is shallower than it is wide). Then the part is an
+    upright prism as far as the camera can tell, and dropping the top covers it."""
+    if float(np.ptp(top @ across)) + 2.0 * g < 0.8 * width:
+        return False  # a narrower top (bottle cap, neck): the body may be wider below
+    far = top[top @ view >= float((top @ view).max()) - 2.0 * step]
+    probe = far + (4.0 * step + 0.01) * view
+    return bool(np.mean(free.free(probe)) >= 0.6)
+
+
 def complete_carved(
     points: np.ndarray,
     eye: np.ndarray,
@@ -298,7 +318,8 @@ def complete_carved(
        min-filtered band, so never into seen-free space);
     4. straight down to `ground_below_m` below the support plane, clipped: a part
        reaches the table when the space under it is hidden (by itself or by an
-       occluder in front), and stops where the camera sees under it.
+       occluder in front), and stops where the camera sees under it; points already
+       under the plane (an object beside a table that is the support) stay put.
     """
     pts = np.asarray(points, dtype=np.float64)
     info: dict = {"completion": "extrude", "completion_carved": True}
@@ -332,6 +353,9 @@ def complete_carved(
         top = h >= h.max() - p.flat_top_slab_m
         top_depth = float(np.ptp(pts[top] @ view))
         flat_top = top_depth >= p.flat_top_fraction * width
+        if not flat_top and np.count_nonzero(top) >= 8:
+            seen_w = float(np.ptp(pts @ across)) + 2.0 * g  # without the sweeps
+            flat_top = _top_seen_through(pts[top], view, across, seen_w, g, step, free)
         if flat_top and stands:
             t = p.min_thickness_m
     # each point goes back along its own viewing ray made horizontal: a silhouette
@@ -349,7 +373,10 @@ def complete_carved(
     dropped = False
     if plane is not None:
         hb = out @ up + plane[3]
-        ends = free.clip(out, out - (hb + p.ground_below_m)[:, None] * up, step)
+        above = hb > 0.0  # points under the support plane are not lifted onto it
+        ends = free.clip(
+            out[above], out[above] - (hb[above] + p.ground_below_m)[:, None] * up, step
+        )
         dropped = bool(((ends @ up + plane[3]) <= p.ground_contact_m).any())
         out = np.vstack([out, ends])
     info.update(

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .noise import axial_sigma_m
 
 
 def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
@@ -42,13 +41,15 @@ def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
     """
     import cv2
 
-    d = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0, posinf=0.0)
-    valid = d > 0
+    d = np.asarray(depth_m, dtype=np.float32)
+    bad = ~((d > 0) & (d < np.inf))  # NaN, inf, 0 and negative: no return
+    big = d.copy()
+    big[bad] = np.inf
     if erode_px > 0:
-        big = np.where(valid, d, np.float32(np.inf))
         k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
-        d = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
-    return np.where(valid, d, 0.0).astype(np.float32)
+        big = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
+    big[bad] = 0.0
+    return big
 
 
 @dataclass(frozen=True)
@@ -77,12 +78,13 @@ class FreeSpace:
         xc = (x - cam.camera2world[:3, 3]) @ r  # world -> optical frame (R^T (x - t))
         z = xc[:, 2]
         h, w = self.depth.shape
-        zs = np.where(z > 1e-6, z, 1e-6)
-        u = np.rint(cam.fx * xc[:, 0] / zs + cam.cx).astype(np.int64)
-        v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy).astype(np.int64)
+        zs = np.maximum(z, 1e-6)
+        u = np.rint(cam.fx * xc[:, 0] / zs + cam.cx)
+        v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy)
         ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        flat = np.clip(v, 0, h - 1) * w + np.clip(u, 0, w - 1)
-        band = self.tol_m + self.tol_sigma * axial_sigma_m(z)
+        flat = (np.where(ok, v, 0.0) * w + np.where(ok, u, 0.0)).astype(np.int64)
+        # sigma_z at normal incidence (noise.axial_sigma_m with theta = 0), inlined
+        band = self.tol_m + self.tol_sigma * (0.0012 + 0.0019 * (z - 0.4) ** 2)
         return z, ok, flat, band
 
     def blocked(

@@ -454,7 +454,7 @@ def decompose_objects_labeled(
             camera,
             float(config.free_space_tol_m),
             float(config.free_space_tol_sigma),
-            raw=np.nan_to_num(depth_m, nan=0.0, posinf=0.0).astype(np.float32),
+            raw=np.nan_to_num(depth_m.astype(np.float32), nan=0.0, posinf=0.0),
             owner=owner_image(objects, camera.width, camera.height),
         )
     hulls: list[Hull] = []
