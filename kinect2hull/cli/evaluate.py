@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from ..errors import ConfigError
-from ..evaluate import EvalConfig, TrueObject, evaluate_hulls, evaluate_points
+from ..evaluate import EvalConfig, TrueObject, View, evaluate_hulls, evaluate_points
 from ..exchange.hulls_json import read_hulls
 from . import emit, main, opts_of
 
@@ -80,10 +80,24 @@ def evaluate_cmd(ctx, hulls, scene, points, margin_m, surface_samples, volume_sa
     )
     truth = None
     if scene is not None:
-        from ..exchange.scene_json import read_scene
+        from ..exchange.scene_json import read_scene, read_scene_surfaces
 
-        objs, _ = read_scene(scene)
-        truth = [TrueObject(o.name, o.vertices, o.faces) for o in objs]
+        objs, rest = read_scene(scene)
+        truth = [
+            TrueObject(
+                o.name,
+                o.vertices,
+                o.faces,
+                kind=o.kind,
+                parts=tuple((p.vertices, p.faces) for p in o.parts),
+                volume_m3=o.volume_m3,
+            )
+            for o in objs
+        ]
+        meshes, _, _ = read_scene_surfaces(scene)
+        c2w = np.asarray(rest.get("camera_to_world", np.eye(4)), dtype=np.float64)
+        view = View(c2w[:3, 3], [(m.vertices, m.faces) for m in meshes])
+        plane = rest.get("support_plane")
     pts = None
     if points is not None:
         from ..exchange.clouds import read_cloud
@@ -102,7 +116,16 @@ def evaluate_cmd(ctx, hulls, scene, points, margin_m, surface_samples, volume_sa
             "runtime_s": _runtime_s(hp),
         }
         if truth is not None:
-            res.update(evaluate_hulls(hs, truth, np.random.default_rng(seed), cfg))
+            res.update(
+                evaluate_hulls(
+                    hs,
+                    truth,
+                    np.random.default_rng(seed),
+                    cfg,
+                    view=view,
+                    support_plane=None if plane is None else np.asarray(plane),
+                )
+            )
         if pts is not None:
             res["observed"] = evaluate_points(hs, pts, margin_m)
         res["evaluate_s"] = round(time.perf_counter() - t0, 3)
@@ -123,18 +146,28 @@ def _table(r: dict) -> str:
     ]
     if "objects" in r:
         out.append(
-            f"  {'object':<12}{'parts':>6}{'coverage':>10}{'+margin':>9}"
-            f"{'excess vol':>12}"
+            f"  {'object':<16}{'parts':>6}{'coverage':>10}{'+margin':>9}"
+            f"{'recall':>9}{'excess vol':>14}{'seen-free':>10}{'cut mm':>8}"
         )
         for o in r["objects"]:
+            cut = o.get("cut_error_m")
             out.append(
-                f"  {o['name']:<12}{o['parts']:>6}{o['coverage'] * 100:>9.2f}%"
-                f"{o['coverage_margin'] * 100:>8.2f}%{o['excess_volume']:>8.3f}"
+                f"  {o['name']:<16}{o['parts']:>6}{o['coverage'] * 100:>9.2f}%"
+                f"{o['coverage_margin'] * 100:>8.2f}%"
+                f"{o.get('volume_recall', 0.0) * 100:>8.2f}%{o['excess_volume']:>8.3f}"
                 f" ±{o['excess_volume_se']:.3f}"
+                f"{o.get('seen_free_volume', 0.0):>10.3f}"
+                + (f"{cut * 1000:>8.1f}" if cut is not None else f"{'-':>8}")
             )
         out.append(
             f"  phantom hulls: {r['phantom_hulls']}"
             + (f" ({', '.join(r['phantom_ids'])})" if r["phantom_ids"] else "")
+            + (
+                f"; deepest hull vertex under the support: "
+                f"{r['support_penetration_m'] * 1000:.1f} mm"
+                if "support_penetration_m" in r
+                else ""
+            )
         )
     if "observed" in r:
         o = r["observed"]
