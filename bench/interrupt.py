@@ -165,8 +165,35 @@ TARGETS = {"scan-to-hulls": ScanTarget, "batch": BatchTarget, "replay": ReplayTa
 
 
 # ------------------------------------------------------------------ trials
+_CODE: Path | None = None  # a frozen copy of the package the subprocesses run
+
+
+def freeze_code(work: Path) -> Path:
+    """Copy the package into `work` and run every subprocess on that copy: other people
+    editing the working tree during a long run would otherwise change the "new" output
+    between the reference run and the trials (seen as mixed sets)."""
+    global _CODE
+    dst = work / "code"
+    shutil.rmtree(dst, ignore_errors=True)
+    shutil.copytree(
+        ROOT / "kinect2hull",
+        dst / "kinect2hull",
+        ignore=shutil.ignore_patterns("__pycache__"),
+    )
+    _CODE = dst
+    return dst
+
+
 def _env() -> dict:
-    return dict(os.environ, OMP_NUM_THREADS="1", KINECT2HULL_PROGRESS="never")
+    env = dict(os.environ, OMP_NUM_THREADS="1", KINECT2HULL_PROGRESS="never")
+    if _CODE is not None:  # PYTHONPATH comes before the editable install's finder
+        env["PYTHONPATH"] = os.pathsep.join([str(_CODE), env.get("PYTHONPATH", "")])
+    return env
+
+
+def _cwd() -> str | None:
+    """Not the repository (`python -m` puts the current folder first on sys.path)."""
+    return str(_CODE) if _CODE is not None else None
 
 
 def _cmd(argv: list[str]) -> list[str]:
@@ -175,7 +202,7 @@ def _cmd(argv: list[str]) -> list[str]:
 
 def _run(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    r = subprocess.run(_cmd(argv), env=_env(), capture_output=True, text=True)
+    r = subprocess.run(_cmd(argv), env=_env(), cwd=_cwd(), capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)} failed: {r.stderr.strip()[-400:]}")
     return time.perf_counter() - t0
@@ -193,6 +220,20 @@ def _temp_folders(out: Path) -> int:
     if frames.is_dir():
         n += len([p for p in frames.iterdir() if ".k2h-" in p.name])
     return n
+
+
+def _classify(got, old, new) -> dict[str, str]:
+    """Per file of a mixed set: from the old set, the new set, or neither."""
+    out = {}
+    for f in sorted(set(got or {}) | set(old or {}) | set(new or {})):
+        g = (got or {}).get(f)
+        out[f] = (
+            "missing" if g is None
+            else "old" if g == (old or {}).get(f)
+            else "new" if g == (new or {}).get(f)
+            else "neither"
+        )  # fmt: skip
+    return out
 
 
 def run_target(
@@ -230,6 +271,7 @@ def run_target(
         "tracebacks": 0,
         "run_s": round(t_new, 2),
         "mixed_examples": [],
+        "bad_exit_examples": [],
     }
     for i in range(trials):
         late = i % 2 == 0
@@ -240,6 +282,7 @@ def run_target(
             proc = subprocess.Popen(
                 _cmd(target.argv_new(out)),
                 env=_env(),
+                cwd=_cwd(),
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
                 text=True,
@@ -259,7 +302,13 @@ def run_target(
                 _, err = proc.communicate()
             rc = proc.returncode
             ok_rc = {0, 130} if sig == signal.SIGINT else {0, -signal.SIGKILL}
-            res["bad_exit"] += rc not in ok_rc
+            if rc not in ok_rc:
+                res["bad_exit"] += 1
+                if len(res["bad_exit_examples"]) < 3:
+                    tail = (err or "").strip().splitlines()[-1:] or [""]
+                    res["bad_exit_examples"].append(
+                        {"rc": rc, "signal": sig.name, "stderr": tail[0][:300]}
+                    )
             res["tracebacks"] += "Traceback" in (err or "")
             res["killed_while_temp_folder_existed"] += had_temp
             res["trials"] += 1
@@ -277,16 +326,25 @@ def run_target(
                     res["mixed_sets"] += 1
                     if len(res["mixed_examples"]) < 3:
                         res["mixed_examples"].append(
-                            {"set": key, "signal": sig.name, "t_s": round(t_kill, 3)}
+                            {
+                                "set": key,
+                                "signal": sig.name,
+                                "t_s": round(t_kill, 3),
+                                "files": _classify(got, old.get(key), new.get(key)),
+                            }
                         )
     _clear(out)
     return res
 
 
-def run(targets: list[str], trials: int, seed: int, work: Path | None = None) -> dict:
+def run(
+    targets: list[str], trials: int, seed: int, work: Path | None = None, freeze=True
+) -> dict:
     rng = random.Random(seed)
     own = work is None
     work = Path(tempfile.mkdtemp(prefix="k2h-interrupt-")) if own else work
+    if freeze:
+        freeze_code(work)
     try:
         per = {}
         for name in targets:
@@ -311,12 +369,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--targets", default="scan-to-hulls,batch")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--live-code", action="store_true", help="run the working tree, not a frozen copy"
+    )
     a = ap.parse_args()
     names = [t for t in a.targets.split(",") if t]
     bad = [t for t in names if t not in TARGETS]
     if bad:
         ap.error(f"--targets: unknown {bad}; known: {', '.join(TARGETS)}")
-    res = run(names, a.trials, a.seed)
+    res = run(names, a.trials, a.seed, freeze=not a.live_code)
     if a.json:
         print(json.dumps(res, indent=2, sort_keys=True))
     else:

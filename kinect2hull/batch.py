@@ -365,14 +365,16 @@ def run_batch(
             for h in hulls
         ]
         extra = {k: v for k, v in meta.items() if k not in _DOC_KEYS}
-        write_hulls(
-            out_dir / "frames" / fid / "hulls.json",
-            stable,
-            planes_from_doc(meta, fid),
-            **extra,
-            frame_id=fid,
-            ids="tracked",
-        )
+        # through the frame's output set too: a kill leaves no temporary file inside
+        with output_set(out_dir / "frames" / fid, merge=True) as tmp:
+            write_hulls(
+                tmp / "hulls.json",
+                stable,
+                planes_from_doc(meta, fid),
+                **extra,
+                frame_id=fid,
+                ids="tracked",
+            )
         results[fid]["hull_ids"] = [h.id for h in stable]
     rows = [
         results.get(s.frame_id, {"frame_id": s.frame_id, "status": "not run"})
