@@ -279,6 +279,8 @@ def run_batch(
         raise ConfigError(f"--workers: must be >= 1, got {cfg.workers}")
     check_output_dir(out_dir)
     frames = discover_frames(input_dir)
+    for stale in out_dir.glob(".summary.json.*.tmp"):  # a killed run's half write
+        stale.unlink(missing_ok=True)
     try:  # writable? said now, not after the first frame's work
         (out_dir / "frames").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
