@@ -134,8 +134,11 @@ def test_ros1_bags_32fc1_and_16uc1_with_colour(seq, tmp_path):
 
 def test_compressed_depth_decodes_exactly(seq, tmp_path):
     _, frames, _ = seq
-    bag = write_bag(tmp_path / "c", frames[:2], ros=2, encoding="compressedDepth")
-    got = list(read_bag_frames(bag, BagSelection(TOPIC + "/compressedDepth")))
+    # ROS 2 SQLite storage, opened by its .db3 file (its metadata.yaml beside it)
+    bag = write_bag(tmp_path / "c", frames[:2], ros=2, storage="sqlite3",
+                    encoding="compressedDepth")  # fmt: skip
+    db3 = next(bag.glob("*.db3"))
+    got = list(read_bag_frames(db3, BagSelection(TOPIC + "/compressedDepth")))
     assert [f.index for f in got] == [0, 1]
     for f, (depth, _, _) in zip(got, frames[:2], strict=True):
         assert f.depth_raw.dtype == np.uint16 and np.array_equal(f.depth_raw, depth)
