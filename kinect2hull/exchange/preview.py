@@ -83,17 +83,34 @@ def write_preview(
             p = p[np.linspace(0, len(p) - 1, _MAX_POINTS).astype(np.int64)]
         ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=0.3, c="k", alpha=0.4, depthshade=False)
         allv.append(p)
+    # the view frames the objects (a room's floor or walls would shrink them to dots);
+    # planes are drawn clipped to that box, those entirely outside it are counted
+    if not allv:
+        allv = [np.asarray(pl.polygon, dtype=np.float64).reshape(-1, 3) for pl in planes]
+    lo = hi = None
+    if allv:
+        v = np.vstack(allv)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.25, 0.05)
+        lo, hi = mid - half, mid + half
+    hidden_planes = 0
     for pl in planes:
         poly = np.asarray(pl.polygon, dtype=np.float64).reshape(-1, 3)
         if len(poly) < 3:
             continue
+        if lo is not None:
+            n = np.asarray(pl.normal, dtype=np.float64)
+            centre = (lo + hi) / 2
+            if abs(float(n @ centre + pl.offset)) > float(np.linalg.norm(hi - lo)) / 2:
+                hidden_planes += 1
+                continue
+            poly = np.clip(poly, lo, hi)
         c = PLANE_COLORS.get(pl.kind, (0.5, 0.5, 0.5))
         ax.add_collection3d(
             Poly3DCollection(
                 [poly], facecolor=(*c, 0.15), edgecolor=(*c, 0.9), linewidths=1.0
             )
         )
-        allv.append(poly)
     for h, c in zip(hulls, cols, strict=False):
         tri = h.vertices[h.faces]
         ax.add_collection3d(
@@ -101,13 +118,10 @@ def write_preview(
                 tri, facecolor=(*c, 0.35), edgecolor=(*c, 0.9), linewidths=0.3
             )
         )
-    if allv:
-        v = np.vstack(allv)
-        lo, hi = v.min(axis=0), v.max(axis=0)
-        mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-3)
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-        ax.set_zlim(mid[2] - half, mid[2] + half)
+    if lo is not None:
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -118,6 +132,8 @@ def write_preview(
         title += f"\n{len(planes)} planes: " + ", ".join(
             f"{sum(p.kind == k for p in planes)} {k}" for k in kinds
         )
+        if hidden_planes:
+            title += f" ({hidden_planes} outside this view)"
     ax.set_title(title)
     fig.tight_layout()
 
