@@ -201,3 +201,32 @@ def test_tf_tree_interpolates_and_composes():
         q /= np.linalg.norm(q)
         q = q if q[3] >= 0 else -q
         assert np.allclose(matrix_to_quat(quat_to_matrix(q)), q, atol=1e-12)
+
+
+def test_compressed_depth_32fc1_inverse_depth_quantisation():
+    import struct
+    from types import SimpleNamespace
+
+    import cv2
+
+    from kinect2hull.exchange.rosbag import decode_depth
+
+    # image_transport's compressed_depth: v = A / z + B (uint16), z = A / (v - B)
+    q, z_max = 100.0, 10.0
+    a = q * (q + 1.0)
+    b = 1.0 - a / z_max
+    z = np.linspace(0.5, 3.0, 640 * 4).reshape(4, 640)
+    z[0, :10] = 0.0  # no measurement
+    v = np.where(z > 0, np.rint(a / np.where(z > 0, z, 1.0) + b), 0).astype(np.uint16)
+    png = cv2.imencode(".png", v)[1].tobytes()
+    data = np.frombuffer(struct.pack("<iff", 1, a, b) + png, np.uint8)
+    msg = SimpleNamespace(format="32FC1; compressedDepth png", data=data)
+    raw, scale = decode_depth(msg, "sensor_msgs/msg/CompressedImage", "test")
+    got = raw / scale
+    assert np.all(got[0, :10] == 0)
+    ok = z > 0
+    # error: the quantisation step z^2 / A (plus the 0.1 mm storage step)
+    assert np.all(np.abs(got[ok] - z[ok]) <= 0.5 * z[ok] ** 2 / a + 1e-4)
+    with pytest.raises(DataError, match="not compressedDepth"):
+        decode_depth(SimpleNamespace(format="jpeg", data=msg.data),
+                     "sensor_msgs/msg/CompressedImage", "test")  # fmt: skip
