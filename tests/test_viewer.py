@@ -162,11 +162,12 @@ class _Browser:
 
 def _object_pixels(img: np.ndarray, objects: list[int]) -> dict[int, int]:
     """Pixels per object whose hue is that object's (saturated, not dark), outside the
-    corner gizmo and the notification box."""
+    corner gizmo, the notification box and the GUI panel."""
     px = img[:, :, :3].astype(np.float64) / 255.0
     mask = np.ones(px.shape[:2], bool)
     mask[-110:, :110] = False  # axes gizmo (red/green/blue)
     mask[:160, :330] = False  # "software WebGL" notice
+    mask[:, -340:] = False  # the GUI panel (its accent blue is near object 1's hue)
     mx, mn = px.max(2), px.min(2)
     sat = np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0)
     # viser fades new nodes in: faint tints count (white, greys, black have sat 0)

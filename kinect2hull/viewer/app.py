@@ -122,6 +122,10 @@ class Viewer:
         self.arm = None
         self.link_handles: dict[str, list] = {}
         self.scene.set_up_direction("+z")
+        # no environment map and no shadow maps: prefiltering the map alone keeps a
+        # software-WebGL page (headless Chromium, VMs) busy ~20 s before it draws
+        self.scene.configure_environment_map(hdri=None)
+        self.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self._gui()
         self.show_frame(0)
         if content.kind == "replay":
@@ -138,7 +142,9 @@ class Viewer:
         sc, nodes = self.scene, self._frame_nodes
         for i, (poly, kind) in enumerate(fr.planes):
             tri = np.array([[0, j, j + 1] for j in range(1, len(poly) - 1)], np.uint32)
-            col = (150, 150, 150) if kind == "support" else (120, 140, 190)
+            col = (
+                (150, 150, 150) if kind == "support" else (185, 185, 185)
+            )  # greys: no hue
             nodes.append(
                 sc.add_mesh_simple(
                     f"/frame/planes/{i}_{kind}",
@@ -209,7 +215,7 @@ class Viewer:
             return
         for n, (link, v, f) in enumerate(self.arm.meshes):
             h = self.scene.add_mesh_simple(
-                f"/robot/{link}/{n}", v, f, color=(70, 70, 80), cast_shadow=False
+                f"/robot/{link}/{n}", v, f, color=(165, 165, 175), cast_shadow=False
             )
             self.link_handles.setdefault(link, []).append(h)
         self.set_step(0)
