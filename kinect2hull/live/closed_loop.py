@@ -74,6 +74,11 @@ def _truth_hullset(scene: LiveScene, t: float):
     return HullSet.from_vertices(verts, [o.name for o in scene.scene.objects])
 
 
+def _truth_boxes(scene: LiveScene, t: float) -> np.ndarray:
+    """(m, 2, 3) [min; max] of the true objects at time t (world, metres)."""
+    return np.array([m.bounds for m in scene.object_meshes(t)])
+
+
 def run_closed_loop(
     cfg: ClosedLoopConfig, live_cfg: LiveConfig, seed: int = 0, progress=None
 ) -> ClosedLoopRun:
@@ -92,7 +97,7 @@ def run_closed_loop(
         )
     except ImportError as exc:  # the replay module is shared with the offline demo
         raise ConfigError(f"closed loop: the replay module lacks {exc.name}") from None
-    from .run import arm_phantoms
+    from .run import phantom_ids
     from .selffilter import RobotInView
 
     rcfg = ReplayConfig()
@@ -135,7 +140,15 @@ def run_closed_loop(
     rows: list[dict] = []
     snaps: list[tuple[float, list]] = [(0.0, first.hulls)]
     k_frame, n_steps, t = 1, 0, 0.0
-    phantoms = arm_phantoms(first.hulls, view, first.q)
+    events: list[dict] = []
+
+    def count_phantoms(res) -> int:
+        ids = phantom_ids(res.hulls, view, res.q, _truth_boxes(scene, res.stamp_s))
+        if ids and len(events) < 20:
+            events.append({"t_s": round(res.stamp_s, 3), "ids": ids})
+        return len(ids)
+
+    phantoms = count_phantoms(first)
     published = 1
     completed: list[str] = []
     k = model.capsule_links.shape[0]
@@ -151,7 +164,7 @@ def run_closed_loop(
             _, res = pending.pop(0)
             env = Environment(hullset=HullSet.from_hulls(res.hulls), planes=planes)
             hull_t = res.stamp_s
-            phantoms += arm_phantoms(res.hulls, view, res.q)
+            phantoms += count_phantoms(res)
             published += 1
             if published % 30 == 0:
                 snaps.append((t, res.hulls))
@@ -198,6 +211,7 @@ def run_closed_loop(
         "min_true_clearance_m": round(float(d_true.min()), 5) if len(d_true) else None,
         "min_table_clearance_m": round(float(d_tab.min()), 5) if len(d_tab) else None,
         "arm_phantoms": phantoms,
+        "arm_phantom_events": events,
         "phases": completed,
         "phases_planned": [p.name for p in script.phases],
         "moving_object": cfg.scene.moving_object if scene.moving is not None else None,

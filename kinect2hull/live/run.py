@@ -25,6 +25,7 @@ from .pipeline import LiveConfig, LiveResult, run_inline, run_processes
 log = logging.getLogger("kinect2hull")
 
 PHANTOM_NEAR_ARM_M = 0.03  # a hull vertex this close to the arm's capsules is "on" it
+PHANTOM_TRUE_BOX_M = 0.02  # ... unless it is this close to a true object's box
 
 
 @dataclass(frozen=True)
@@ -112,21 +113,36 @@ def check_spec(spec: SourceSpec) -> None:
             )
 
 
-def arm_phantoms(hulls: list, robot, q) -> int:
+def arm_phantoms(hulls: list, robot, q, truth_boxes=None) -> int:
     """Hulls lying on the arm: most vertices within PHANTOM_NEAR_ARM_M of a capsule
-    surface (an object held within 3 cm of the gripper would be counted too: the
-    figure errs toward more phantoms)."""
+    surface, and, when `truth_boxes` ((m, 2, 3) [min; max] of the true objects) are
+    given, most vertices outside every true object's box grown by PHANTOM_TRUE_BOX_M
+    (without them an object part within 3 cm of the gripper counts too: the figure
+    then errs toward more phantoms)."""
+    return len(phantom_ids(hulls, robot, q, truth_boxes))
+
+
+def phantom_ids(hulls: list, robot, q, truth_boxes=None) -> list[str]:
+    """Ids of the hulls `arm_phantoms` counts."""
     if robot is None or q is None or not hulls:
-        return 0
+        return []
     from ..robots.capsules import distance_to_segments
 
     segs, rad = robot.capsules_world(q)
-    n = 0
+    out = []
     for h in hulls:
         d = distance_to_segments(h.vertices, segs[:, 0], segs[:, 1]) - rad[None, :]
-        if np.mean(d.min(axis=1) <= PHANTOM_NEAR_ARM_M) > 0.5:
-            n += 1
-    return n
+        if np.mean(d.min(axis=1) <= PHANTOM_NEAR_ARM_M) <= 0.5:
+            continue
+        if truth_boxes is not None and len(truth_boxes):
+            lo = truth_boxes[:, 0][None] - PHANTOM_TRUE_BOX_M
+            hi = truth_boxes[:, 1][None] + PHANTOM_TRUE_BOX_M
+            v = h.vertices[:, None, :]
+            inside = np.all((v >= lo) & (v <= hi), axis=2).any(axis=1)
+            if np.mean(inside) > 0.5:
+                continue
+        out.append(h.id)
+    return out
 
 
 def _median(xs) -> float | None:
