@@ -92,9 +92,12 @@ def test_object_072m_away_is_followed_with_a_tilted_hand():
     # only the far side is skipped, as out of reach, with its length
     assert script.skipped and all(s["reason"].startswith("out of reach")
                                   for s in script.skipped)  # fmt: skip
+    # reachable + skipped lengths make up the whole offset contour (0.32 + 2π·0.074 m)
+    total = script.reachable_m["object0"] + sum(s["arc_m"] for s in script.skipped)
+    assert total == pytest.approx(0.32 + 2 * math.pi * script.offset_m, rel=0.01)
     m = mets["sliding"]
     assert m["status"] == "completed" and m["contours_completed"] == 1
-    assert m["fraction_of_contour_followed"] >= 0.9
+    assert m["fraction_of_contour_followed"] >= 0.98
     assert m["penetrations"] == 0 and m["start_clearance_m"] >= CLEARANCE
     assert runs["sliding"].min_all_m.min() >= 0.0
 

@@ -351,13 +351,22 @@ def build_script(
             idx = (s0 + np.arange(n)) % m
             why = max(set(reasons[j] for j in idx), key=[reasons[j] for j in idx].count)
             whole = n == m
+            # from the last reachable sample before to the first one after: n + 1 steps
+            gap = float(ds.sum()) if whole else float(ds[idx].sum() + ds[(s0 - 1) % m])
             skip(
                 name,
                 obj,
-                float(ds[idx].sum()),
+                gap,
                 ("whole contour unreachable: " if whole else "") + why,
             )
-        reachable[name] = float(sum(ds[(s0 + np.arange(n)) % m].sum() for s0, n in runs))
+        # a reachable run of n samples spans n - 1 steps (all m: the closed contour);
+        # with the gaps above the lengths add up to the contour's
+        reachable[name] = float(
+            sum(
+                ds.sum() if n == m else ds[(s0 + np.arange(n - 1)) % m].sum()
+                for s0, n in runs
+            )
+        )
         aim = inset_polygon(poly, op.aim_inset_m)
         per_aim = perimeter(aim)
         s_aim = np.array([closest_on_polygon(aim, p)[2] for p in pts])
