@@ -31,7 +31,9 @@ import importlib
 import json
 import logging
 import os
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 
 import click
@@ -295,6 +297,16 @@ class Group(click.Group):
     ):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, False, **kw)
+        try:
+            self._main(args, prog_name, complete_var, **kw)
+        finally:
+            # args None: the process's own command line (not CliRunner). The command is
+            # over and its outputs are complete: a Ctrl-C during interpreter shutdown
+            # must not turn exit code 0 into a KeyboardInterrupt traceback.
+            if args is None and threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def _main(self, args, prog_name, complete_var, **kw):
         try:
             rv = super().main(args, prog_name, complete_var, False, **kw)
         except click.UsageError as exc:
