@@ -42,6 +42,7 @@ from .manifest import Manifest
 
 log = logging.getLogger("kinect2hull")
 
+
 def _manifest(command: str, seed: int, inp: FrameInput | None = None) -> Manifest:
     m = Manifest(command=command, seed=seed)
     if inp is not None:

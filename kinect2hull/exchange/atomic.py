@@ -206,6 +206,7 @@ def _exchange(a: Path, b: Path) -> bool:
 
 def _carry(src: Path, dst: Path) -> None:
     """Hard-link (or copy) a file or folder tree `src` to `dst`."""
+
     def link(s, d):
         try:
             os.link(s, d)
@@ -303,8 +304,8 @@ def output_set(out_dir: str | Path, *, merge: bool = False) -> Iterator[Path]:
     rewrite are kept. Foreign entries (not in the old set, e.g. the input frame when
     `out` is the frame folder) are always kept, hard-linked into the new folder; more
     than 2000 files under `out` is refused as a likely wrong folder, and so is a folder
-holding the current directory (`-o .`). A symlinked `out` is resolved: the folder
-it points to is swapped, the link stays.
+    holding the current directory (`-o .`). A symlinked `out` is resolved: the folder
+    it points to is swapped, the link stays.
 
     Errors (one line, before any work): `out` is a file or under a file -> ConfigError
     (exit 2); `out` cannot be written (read-only, permission) -> DataError (exit 1).
