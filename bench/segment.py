@@ -104,8 +104,9 @@ def score(hulls, truth, frame) -> dict:
 
 DEV_SEEDS = tuple(range(1, 25))
 """Random layouts looked at while developing."""
-HOLDOUT_SEEDS = (101, 102, 103, 104, 105, 106)
-"""Random layouts kept aside: run only with --holdout, at the end."""
+HOLDOUT_SEEDS = (201, 202, 203, 204, 205, 206)
+"""Random layouts kept aside: run only with --holdout, at the end (101-106, the first
+held-out set, were looked at once and led to one change; they are no longer held out)."""
 NAMED = ("occluder", "l-endon", "touching-boxes", "box-wall", "laptop")
 
 

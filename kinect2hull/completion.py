@@ -365,7 +365,10 @@ def complete_carved(
     ray = ray - (ray @ up)[:, None] * up
     nr = np.linalg.norm(ray, axis=1, keepdims=True)
     back = np.where(nr > 1e-6, ray / np.maximum(nr, 1e-12), view)
-    out = np.vstack([e, free.clip(e, e + t * back, step, owner_id)])
+    # the first `min_thickness_m` is not clipped: it stands for the pixels the edge
+    # filters took off the far rim (whose space the camera then sees as free)
+    ends = free.clip(e, e + t * back, step, owner_id)
+    out = np.vstack([e, ends, e + min(t, p.min_thickness_m) * back])
     out = _hull_vertices(out)
     if g > 0:
         out = np.vstack([out + g * across, out - g * across])
