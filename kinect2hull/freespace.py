@@ -189,6 +189,24 @@ class FreeSpace:
         return a + keep[:, None] * (b - a)
 
 
+def owner_image(objects, width: int, height: int) -> np.ndarray:
+    """(height, width) int32: object index + 1 of each pixel (0 none); `objects` are
+    `segment.ObjectCloud`s (their `object` index and flat `pixel_index`).
+
+    Object clouds are voxel-downsampled, so their pixels are sparse (about one per 2x2
+    block at 1 m); a 5x5 maximum filter closes the mask (and widens it by two pixels,
+    inside the free-space test's own min-filter band).
+    """
+    import cv2
+
+    img = np.zeros(width * height, dtype=np.float32)
+    for obj in objects:
+        pix = obj.pixel_index[(obj.pixel_index >= 0) & (obj.pixel_index < img.size)]
+        img[pix] = obj.object + 1
+    img = cv2.dilate(img.reshape(height, width), np.ones((5, 5), np.uint8))
+    return img.astype(np.int32)
+
+
 def pixel_mask(
     pixels: np.ndarray, width: int, height: int, grow_px: int = 2
 ) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 from .camera import Camera
 from .completion import COMPLETION_METHODS, CompletionParams, complete_points
 from .errors import ConfigError, DataError
-from .freespace import FreeSpace, free_depth_image, pixel_mask
+from .freespace import FreeSpace, free_depth_image, owner_image, pixel_mask
 from .hullops import bounded_hull
 from .hulls import Hull
 from .validate import check_choice, check_nonnegative, check_points, check_positive
@@ -353,9 +353,7 @@ def part_hull(
             free=free,
             owner_id=obj.object,
             own_part=(
-                None
-                if free is None
-                else pixel_mask(pix, camera.width, camera.height)
+                None if free is None else pixel_mask(pix, camera.width, camera.height)
             ),
         )
     else:
@@ -380,23 +378,6 @@ def part_hull(
         n_points=int(len(pts)),
         meta=meta,
     )
-
-
-def owner_image(objects: list[ObjectCloud], width: int, height: int) -> np.ndarray:
-    """(height, width) int32: object index + 1 of each pixel (0 none).
-
-    Object clouds are voxel-downsampled, so their pixels are sparse (about one per 2x2
-    block at 1 m); a 5x5 maximum filter closes the mask (and widens it by two pixels,
-    inside the free-space test's own min-filter band).
-    """
-    import cv2
-
-    img = np.zeros(width * height, dtype=np.float32)
-    for obj in objects:
-        pix = obj.pixel_index[(obj.pixel_index >= 0) & (obj.pixel_index < img.size)]
-        img[pix] = obj.object + 1
-    img = cv2.dilate(img.reshape(height, width), np.ones((5, 5), np.uint8))
-    return img.astype(np.int32)
 
 
 def _check_plane(support_plane: np.ndarray | None) -> np.ndarray | None:
