@@ -481,11 +481,14 @@ REFINE_SAMPLES_PER_PART = 12
 """Samples of each part a band point is tested against (the first in farthest-point
 order, hence spread over the part): enough for a stable visible fraction, and it bounds
 the refinement's cost for large objects."""
-REFINE_MARGIN = 0.1
-"""A band point changes part only when it sees this much larger a fraction of the
-other part's samples than of its own: across a concave crease the fractions differ by
-far more (about 1 against 0.3 or less), on a smooth surface both are near 1 and the
-sample cut stays."""
+REFINE_MARGIN = 0.05
+"""A band point changes part only when it sees a larger fraction of the other part's
+samples than of its own by more than this: below one sample's share (1 /
+`REFINE_SAMPLES_PER_PART`), so one more visible sample decides and ties keep the sample
+cut. Across a concave crease the fractions differ far more (about 1 against 0.3 or
+less). Measured on the 24 random layouts (bench/wcseg_cuts.py): 0.05 and 0 give the
+same cuts, 0.1 (two samples) leaves more points on the wrong side (median visible cut
+error 1.77 against 1.45 cm)."""
 
 
 def _grid_pick(points: np.ndarray, cell_m: float) -> np.ndarray:
