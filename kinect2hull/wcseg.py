@@ -23,7 +23,7 @@ Steps (one object, all vectorised; everything in the camera frame):
    point comes from a voxel table filled once per object by a Euclidean distance
    transform (approximate nearest neighbour within about a voxel), which keeps the
    ~2.5e4 tests per object in a few milliseconds. A pair is visible when no segment
-   point is outside.
+   point is outside. (The test itself lives in `lineofsight.py`.)
 4. Recursive normalised-cut bisection (Shi & Malik 2000) of the visibility graph: the
    least convex part is split along its Fiedler vector while its convexity rank is
    below tau (it is not weakly convex). This is spectral clustering with the number of
@@ -35,25 +35,37 @@ Steps (one object, all vectorised; everything in the camera frame):
    size: a small neck must see a large body, not just be outnumbered by it.
 6. Tiny parts (< `min_part_fraction` of the samples) join the part they see best.
 7. Labels go to every input point from its nearest sample.
-8. The cut is refined below the sample spacing (`refine_cut`): points in the band
-   around the sample cut are tested by line of sight against samples of the parts on
-   either side and go to the part they see best (across a concave crease a point sees
-   nearly all of its own part and little of the other), so the boundary moves from the
-   Voronoi bisector of the samples onto the crease where the parts meet.
+8. The cut is refined below the sample spacing (`wcseg_refine.refine_cut`): points in
+   the band around the sample cut are tested by line of sight against samples of the
+   parts on either side and go to the part they see best (across a concave crease a
+   point sees nearly all of its own part and little of the other), so the boundary
+   moves from the Voronoi bisector of the samples onto the crease where parts meet.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from scipy.linalg import eigh
-from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from .camera import Camera
+from .lineofsight import NearestLookup as _NearestLookup
+from .lineofsight import free_space_image, kinect_sigma_z_m, visibility_matrix
 from .transforms import transform_points
+from .wcseg_refine import refine_cut
+
+__all__ = [
+    "LosParams",
+    "WcsegResult",
+    "cap_parts",
+    "free_space_image",
+    "kinect_sigma_z_m",
+    "refine_cut",
+    "visibility_matrix",
+    "wcseg",
+]
 
 
 @dataclass(frozen=True)
@@ -97,11 +109,6 @@ class WcsegResult:
     sample_labels: np.ndarray
     visibility: np.ndarray
     part_rank: np.ndarray
-
-
-def kinect_sigma_z_m(z_m: np.ndarray) -> np.ndarray:
-    """Kinect v1 axial noise at normal incidence (Nguyen, Izadi, Lovell 2012), metres."""
-    return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2
 
 
 def smallest_eigenvectors(cov: np.ndarray) -> np.ndarray:
@@ -195,120 +202,6 @@ def farthest_point_sample(
         idx[i] = int(np.argmax(d2))
         d2 = np.minimum(d2, np.sum((points - points[idx[i]]) ** 2, axis=1))
     return idx
-
-
-class _NearestLookup:
-    """Approximate nearest surface point by a voxel table.
-
-    Each surface point marks its voxel; a Euclidean distance transform with indices
-    (scipy.ndimage) gives every voxel its nearest marked voxel, hence a surface point
-    within about one voxel of the true nearest one. O(cells), a few milliseconds.
-    """
-
-    def __init__(self, surface: np.ndarray, voxel_m: float, max_cells: int, pad_m: float):
-        lo = surface.min(axis=0) - pad_m
-        hi = surface.max(axis=0) + pad_m
-        ext = hi - lo
-        vox = max(voxel_m, float(np.cbrt(np.prod(ext) / max_cells)))
-        shape = np.maximum(np.ceil(ext / vox).astype(np.int64), 1)
-        while np.prod(shape) > max_cells:  # rounding up can overshoot the cap
-            vox *= 1.05
-            shape = np.maximum(np.ceil(ext / vox).astype(np.int64), 1)
-        self.lo, self.vox, self.shape = lo, vox, shape
-        ijk = self._ijk(surface)
-        owner = -np.ones(tuple(shape), dtype=np.int64)
-        owner[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = np.arange(len(surface))
-        ind = distance_transform_edt(
-            owner < 0, return_distances=False, return_indices=True
-        )
-        self.table = owner[ind[0], ind[1], ind[2]]
-        self.flat_table = self.table.reshape(-1)
-
-    def _ijk(self, x: np.ndarray) -> np.ndarray:
-        ijk = np.floor((x - self.lo) / self.vox).astype(np.int64)
-        return np.clip(ijk, 0, self.shape - 1)
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        ijk = self._ijk(x)
-        # one flat gather (row-major strides) instead of a three-array fancy index
-        flat = ijk @ np.array([self.shape[1] * self.shape[2], self.shape[2], 1])
-        return self.flat_table[flat]
-
-
-def free_space_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
-    """(h, w) float32 depth after a min filter over (2r+1)^2 pixels; 0 = unknown.
-
-    A segment point is free only if every pixel around its projection saw beyond it,
-    so silhouette rounding and single missing pixels never open a false line of sight.
-    """
-    d = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0, posinf=0.0)
-    d[d < 0] = 0.0
-    if erode_px <= 0:
-        return d
-    k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
-    return cv2.erode(d, k, borderType=cv2.BORDER_CONSTANT, borderValue=0.0)
-
-
-def segments_visible(
-    a: np.ndarray,
-    b: np.ndarray,
-    lookup: _NearestLookup,
-    surface: np.ndarray,
-    surface_normals: np.ndarray,
-    camera: Camera,
-    free_depth: np.ndarray | None,
-    p: LosParams,
-) -> np.ndarray:
-    """(k,) bool: whether each segment a[i]-b[i] ((k, 3) each) stays inside the shape,
-    i.e. none of its `n_segment_samples` interior points is outside (module docstring,
-    step 3). Everything is in the camera (optical) frame."""
-    t = np.arange(1, p.n_segment_samples + 1, dtype=np.float64) / (
-        p.n_segment_samples + 1
-    )
-    x = (a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]).reshape(-1, 3)
-    z = x[:, 2]
-    sig = kinect_sigma_z_m(z)
-    outside = np.zeros(len(x), dtype=bool)
-    if free_depth is not None:
-        h, w = free_depth.shape
-        zs = np.where(z > 1e-6, z, 1e-6)
-        ui = np.rint(camera.fx * x[:, 0] / zs + camera.cx).astype(np.int64)
-        vi = np.rint(camera.fy * x[:, 1] / zs + camera.cy).astype(np.int64)
-        ok = (z > 1e-6) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
-        # gather at clipped pixels (one flat take), then keep the in-image ones
-        flat = np.clip(vi, 0, h - 1) * w + np.clip(ui, 0, w - 1)
-        dm = free_depth.reshape(-1).take(flat).astype(np.float64)
-        outside = dm > z + (p.free_space_tol_m + p.free_space_tol_sigma * sig)
-        outside &= ok
-    # the normal test on every segment point (cheaper than compacting the rest first)
-    nn = lookup(x)
-    s = np.einsum("ij,ij->i", x - surface[nn], surface_normals[nn])
-    outside |= s > p.normal_tol_m + p.normal_tol_sigma * sig
-    return ~outside.reshape(len(a), -1).any(axis=1)
-
-
-def visibility_matrix(
-    samples: np.ndarray,
-    lookup: _NearestLookup,
-    surface: np.ndarray,
-    surface_normals: np.ndarray,
-    camera: Camera,
-    free_depth: np.ndarray | None,
-    p: LosParams,
-) -> np.ndarray:
-    """(m, m) bool: which sample pairs see each other (module docstring, step 3).
-
-    Everything is in the camera (optical) frame: samples, surface, normals.
-    """
-    m = len(samples)
-    iu, ju = np.triu_indices(m, k=1)
-    vis_pair = segments_visible(
-        samples[iu], samples[ju], lookup, surface, surface_normals, camera, free_depth, p
-    )
-    vis = np.eye(m, dtype=bool)
-    vis[iu, ju] = vis_pair
-    vis[ju, iu] = vis_pair
-    return vis
 
 
 def _fiedler_split(w: np.ndarray) -> np.ndarray:
@@ -460,127 +353,6 @@ def part_ranks(vis: np.ndarray, lab: np.ndarray) -> np.ndarray:
     blk, size = _block_counts(vis, lab, k)
     pairs = size * (size - 1)
     return np.where(pairs > 0, np.diag(blk) / np.maximum(pairs, 1.0), 1.0)
-
-
-REFINE_NEIGHBOURS = 6
-"""A sample is at the cut when its nearest samples (this many, itself included) carry
-more than one part label, and the points whose nearest sample is at the cut form the
-band that nearest-sample transfer may have put on the wrong side: the cut of the sample
-graph is only as fine as the sample spacing, so the band is about one spacing wide on
-each side."""
-REFINE_MAX_POINTS = 64
-"""Most band points tested per object (spread over the band by a grid, then an even
-stride; the other band points take the label of the nearest tested one): on a 20 cm
-object that is a tested point about every centimetre of the two-spacing-wide band, and
-the cost stays a fraction of the sample graph's even for a desk with 10^4 points."""
-REFINE_CELL_FRACTION = 0.25
-"""Band points are tested on a grid of this fraction of the sample spacing (before the
-cap `REFINE_MAX_POINTS`): the cut then lands within about that fraction of the spacing
-of the line-of-sight boundary, 3-5 mm on a 20 cm object."""
-REFINE_SAMPLES_PER_PART = 12
-"""Samples of each part a band point is tested against (the first in farthest-point
-order, hence spread over the part): enough for a stable visible fraction, and it bounds
-the refinement's cost for large objects."""
-REFINE_MARGIN = 0.05
-"""A band point changes part only when it sees a larger fraction of the other part's
-samples than of its own by more than this: below one sample's share (1 /
-`REFINE_SAMPLES_PER_PART`), so one more visible sample decides and ties keep the sample
-cut. Across a concave crease the fractions differ far more (about 1 against 0.3 or
-less). Measured on the 24 random layouts (bench/wcseg_cuts.py): 0.05 and 0 give the
-same cuts, 0.1 (two samples) leaves more points on the wrong side (median visible cut
-error 1.77 against 1.45 cm)."""
-
-
-def _grid_pick(points: np.ndarray, cell_m: float) -> np.ndarray:
-    """Indices of one (the first) of the (n, 3) points in each cubic cell of `cell_m`:
-    an even spread at the cost of one sort (no rng, no per-point loop)."""
-    ijk = np.floor((points - points.min(axis=0)) / cell_m).astype(np.int64)
-    dims = ijk.max(axis=0) + 1
-    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
-    return np.sort(np.unique(key, return_index=True)[1])
-
-
-def refine_cut(
-    points: np.ndarray,
-    labels: np.ndarray,
-    samples: np.ndarray,
-    sample_labels: np.ndarray,
-    nearest: np.ndarray,
-    sample_tree: cKDTree,
-    lookup: _NearestLookup,
-    surface: np.ndarray,
-    surface_normals: np.ndarray,
-    camera: Camera,
-    free_depth: np.ndarray | None,
-    p: LosParams,
-) -> np.ndarray:
-    """(n,) point labels with the cut moved onto the line-of-sight boundary.
-
-    Nearest-sample transfer puts the boundary on the Voronoi bisector between samples
-    of different parts, up to half a sample spacing (1-2 cm) from the crease where the
-    parts meet. Points of the band around that bisector (`REFINE_NEIGHBOURS`) are
-    tested against samples of each part: a point of part A sees all of A (weakly
-    convex) but little of B across a concave crease, so it goes to the part whose
-    samples it sees the largest fraction of (by more than `REFINE_MARGIN`).
-
-    points : (n, 3) camera frame. labels : (n,) labels by nearest sample.
-    nearest : (n,) index of each point's nearest sample; sample_tree : KD-tree of
-        `samples`.
-    lookup, surface, surface_normals : the smoothed surface of the normal test; a
-        tested point is first moved onto its nearest smoothed point's tangent plane.
-    """
-    n_parts = int(sample_labels.max()) + 1
-    kq = int(min(REFINE_NEIGHBOURS, len(samples)))
-    sd, snb = sample_tree.query(samples, k=kq, workers=1)
-    # (m, n_parts): the parts among each sample's neighbours (itself included)
-    sample_parts = np.zeros((len(samples), n_parts), dtype=bool)
-    rows_s = np.arange(len(samples))[:, None]
-    sample_parts[rows_s, sample_labels[snb.reshape(-1, kq)]] = True
-    band = np.flatnonzero(sample_parts.sum(axis=1)[nearest] > 1)
-    if len(band) == 0 or n_parts < 2:
-        return labels
-    # tested points spread over the band at a fraction of the sample spacing, then
-    # thinned by an even stride to the cap
-    spacing = float(np.median(sd.reshape(len(samples), kq)[:, 1])) if kq > 1 else 0.0
-    test = band
-    if spacing > 0:
-        test = band[_grid_pick(points[band], REFINE_CELL_FRACTION * spacing)]
-    test = test[:: int(np.ceil(len(test) / REFINE_MAX_POINTS))]
-    # each on the smoothed surface: moved along its nearest smoothed point's normal
-    # onto that point's tangent plane (a raw point sits up to 3 sigma off the surface)
-    nn = lookup(points[test])
-    off = np.einsum("ij,ij->i", points[test] - surface[nn], surface_normals[nn])
-    x = points[test] - off[:, None] * surface_normals[nn]
-    # the first samples of each part in farthest-point order: spread over the part
-    per = REFINE_SAMPLES_PER_PART
-    pick = np.concatenate(
-        [np.flatnonzero(sample_labels == c)[:per] for c in range(n_parts)]
-    )
-    ns = len(pick)
-    # only against the parts among the point's nearest samples (the two sides of the
-    # cut it lies at): on an object of many parts that is a fraction of the pairs
-    near_parts = sample_parts[nearest[test]]
-    ti, pj = np.nonzero(near_parts[:, sample_labels[pick]])
-    vis = np.zeros((len(test), ns), dtype=bool)
-    vis[ti, pj] = segments_visible(
-        x[ti], samples[pick[pj]], lookup, surface, surface_normals, camera, free_depth, p
-    )
-    onehot = np.zeros((ns, n_parts))
-    onehot[np.arange(ns), sample_labels[pick]] = 1.0
-    frac = (vis @ onehot) / np.maximum(onehot.sum(axis=0), 1.0)
-    frac[~near_parts] = -1.0
-    best = np.argmax(frac, axis=1)
-    cur = labels[test]
-    rows = np.arange(len(test))
-    move = frac[rows, best] > frac[rows, cur] + REFINE_MARGIN
-    new_test = np.where(move, best, cur)
-    out = labels.copy()
-    # every band point takes the label of its nearest tested point
-    _, near_test = cKDTree(points[test]).query(points[band], workers=1)
-    out[band] = new_test[near_test]
-    if len(np.unique(out)) < len(np.unique(labels)):  # a part vanished: keep the cut
-        return labels
-    return out
 
 
 def n_samples_for(n_points: int, p: LosParams) -> int:
