@@ -9,7 +9,7 @@ quantisation, dropout at grazing incidence, flying (mixed) pixels at depth edges
 speckle. Simplifications against `synth.render` (said here, recorded in outputs):
 no lateral jitter re-cast, and projector shadows only of the static scene.
 
-The arm is drawn from its URDF link meshes (`robots_dir`, e.g. ../shared/robots)
+The arm is drawn from its URDF link meshes (`robots_dir`: the package's `robots/data`)
 placed by the URDF's own kinematics, so the self-filter (which uses the model's
 capsules) is tested against independent geometry; `arm_detail="hull"` draws each
 mesh's convex hull (4x faster), "full" the meshes; without meshes the capsules.
@@ -68,8 +68,8 @@ class LiveSceneConfig:
     arm_detail: str = "hull"
     """"hull" (convex hull of each link mesh), "full" (the meshes) or "capsules"."""
     robots_dir: str | None = None
-    """Folder holding the URDFs and meshes (default $KINECT2HULL_ROBOTS or
-    ../shared/robots beside the repository)."""
+    """Folder holding the URDFs and meshes (default $KINECT2HULL_ROBOTS or the
+    descriptions shipped in the package, `robots.assets`)."""
     flying_pixel_prob: float = 0.6
     """Probability that the far pixel at a depth edge becomes a mixed pixel."""
     edge_jump_m: float = 0.03
@@ -93,10 +93,9 @@ class LiveSceneConfig:
 
 
 def default_robots_dir() -> Path:
-    env = os.environ.get("KINECT2HULL_ROBOTS")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[3] / "shared" / "robots"
+    from ..robots.assets import robots_dir
+
+    return robots_dir()
 
 
 @dataclass(frozen=True)

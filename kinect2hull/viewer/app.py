@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import sys
 import time
 from pathlib import Path
@@ -42,9 +41,10 @@ _JACO = (
 
 
 def robots_dir() -> Path:
-    """Where robot URDFs and meshes are: $KINECT2HULL_ROBOTS or ../shared/robots."""
-    env = os.environ.get("KINECT2HULL_ROBOTS")
-    return Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "robots"
+    """Where robot URDFs and meshes are: $KINECT2HULL_ROBOTS or the package's own."""
+    from ..robots.assets import robots_dir as _dir
+
+    return _dir()
 
 
 def _wxyz(rot: np.ndarray) -> tuple[float, float, float, float]:
