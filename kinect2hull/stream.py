@@ -24,8 +24,10 @@ part  type        content
 ====  ==========  ========================================================================
 
 Hull ids are stable across messages (tracked objects keep their id while unchanged),
-so a controller can update by id. The publisher never blocks: its send queue holds
-`hwm` messages and a slow subscriber loses the oldest (it sees a gap in `seq`). Bind
+so a controller can update by id. The publisher never blocks: each subscriber's queue
+holds `hwm` messages, and what is sent while it is full is dropped for that subscriber
+(ZeroMQ PUB semantics); it sees the gap in `seq`, and `Subscriber.latest()` drains
+what was queued and returns the newest. Bind
 and connect addresses are restricted to loopback unless `allow_remote=True`.
 """
 

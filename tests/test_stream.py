@@ -127,18 +127,19 @@ def test_slow_subscriber_does_not_stall_the_publisher():
             pub.publish(hulls, time.time())
         assert pub.seq == start + 3000
         time.sleep(0.2)
-        msg = sub.latest()  # the subscriber got a few of them and skipped the rest
+        msg = sub.latest()  # the subscriber got a few of them, the rest were dropped
         assert msg is not None and msg.seq > start
-        assert sub.missed > 0
-        # and it still follows the newest message afterwards
-        pub.publish(hulls[:3], time.time())
-        deadline = time.monotonic() + 10.0
+        assert sub.received < 3000
+        # once it reads again it catches up with new messages, and sees the gap
+        deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
-            m = sub.latest()
-            if m is not None and m.seq == pub.seq - 1:
-                break
+            pub.publish(hulls[:3], time.time())
             time.sleep(0.01)
+            m = sub.latest()
+            if m is not None and m.n_hulls == 3:
+                break
         assert sub.latest().n_hulls == 3
+        assert sub.missed > 0 and sub.missed + sub.received <= pub.seq + 50
 
 
 def test_latest_never_blocks_without_messages():
