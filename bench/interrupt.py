@@ -40,9 +40,13 @@ _CLOCK_KEYS = {"seconds", "wall_s", "timings_s", "runtime_s", "versions", "elaps
 
 
 # ------------------------------------------------------------------ fingerprints
+def _clock(key: str) -> bool:
+    return key in _CLOCK_KEYS or key.startswith("wall")  # replay's wall_time_s
+
+
 def _strip(obj):
     if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in obj.items() if k not in _CLOCK_KEYS}
+        return {k: _strip(v) for k, v in obj.items() if not _clock(k)}
     if isinstance(obj, list):
         return [_strip(v) for v in obj]
     return obj
