@@ -227,11 +227,13 @@ def _view_frame(
     return up, view, _unit(across)
 
 
-def _sources(pts: np.ndarray, k: int) -> np.ndarray:
+def _sources(pts: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """The hull vertices of the visible points plus an even subsample of them (at most
-    `k`): paths are clipped per point, so interior points matter too."""
+    `k`), and the hull vertices alone: paths are clipped per point, so interior points
+    matter too."""
     step = max(int(np.ceil(len(pts) / max(k, 1))), 1)
-    return np.vstack([_hull_vertices(pts), pts[::step]])
+    hull_v = _hull_vertices(pts)
+    return np.vstack([hull_v, pts[::step]]), hull_v
 
 
 def _slice_thickness(
@@ -327,15 +329,18 @@ def complete_carved(
     up, view, across = _view_frame(pts, eye, plane)
     step = max(pixel_m, 1e-3)
     g = p.silhouette_px * pixel_m
-    src = _sources(pts, p.max_source_points)
+    src, hull_v = _sources(pts, p.max_source_points)
     extent = max(float(np.ptp(src @ across)), float(np.ptp(src @ view))) + 2.0 * g
     reach = p.occluded_extent_factor * extent
-    grown = [src]
+    e = hull_v
     if reach > 0 and own_part is not None:  # a sweep needs the part's own pixels
-        for d in (across, -across, -view, view):
-            grown.append(free.clip(src, src + reach * d, step, owner_id, own_part))
-    e = np.vstack(grown)
-    e = _hull_vertices(e)
+        dirs = np.stack([across, -across, -view, view])
+        a = np.repeat(src, len(dirs), axis=0)
+        b = a + reach * np.tile(dirs, (len(src), 1))
+        ends = free.clip(a, b, step, owner_id, own_part)  # all four in one call
+        moved = np.any(ends != a, axis=1)
+        if moved.any():  # else the visible hull is the swept set's hull
+            e = _hull_vertices(np.vstack([hull_v, ends[moved]]))
     width = float(np.ptp(e @ across)) + 2.0 * g
     t = float(
         np.clip(_slice_thickness(pts, up, view, across, g, p),
@@ -372,7 +377,7 @@ def complete_carved(
     out = _hull_vertices(out)
     if g > 0:
         out = np.vstack([out + g * across, out - g * across])
-        out = np.vstack([out, out + g * up])
+        out = _hull_vertices(np.vstack([out, out + g * up]))  # fewer paths to drop
     dropped = False
     if plane is not None:
         hb = out @ up + plane[3]
