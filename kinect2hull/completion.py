@@ -377,7 +377,7 @@ def complete_carved(
     out = _hull_vertices(out)
     if g > 0:
         out = np.vstack([out + g * across, out - g * across])
-        out = _hull_vertices(np.vstack([out, out + g * up]))  # fewer paths to drop
+        out = np.vstack([out, out + g * up])
     dropped = False
     if plane is not None:
         hb = out @ up + plane[3]
