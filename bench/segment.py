@@ -260,12 +260,15 @@ def main() -> None:
 
     main_frame = load(SCANS / "box_bottle")
     w_ms, w_hulls = timed(main_frame, wcfg, args.repeats)
+    fixed = SegmentConfig(free_space_carving=False)  # the peer: completion uncarved
+    _, f_hulls = timed(main_frame, fixed, args.repeats)
     c_ms, c_hulls = timed(main_frame, ccfg, args.coacd_repeats)
     out: dict = {
         "frame": "data/sample_scans/box_bottle",
         "objects_points": [len(o.points_world) for o in main_frame[0]],
         "wcseg_median_ms": round(w_ms, 2),
         "wcseg_median_cpu_ms": round(CPU_MS[id(w_hulls)], 2),
+        "wcseg_fixed_rules_median_cpu_ms": round(CPU_MS[id(f_hulls)], 2),
         "coacd_median_ms": round(c_ms, 1),
         "speedup_vs_coacd": round(c_ms / w_ms, 1),
         "wcseg": score(w_hulls, truth, main_frame),
@@ -307,6 +310,7 @@ def main() -> None:
     for name in ("tum_fr2_desk", "pcl_milk_bottles"):
         fr = load(SCANS / name)
         ms, hs = timed(fr, wcfg, max(args.repeats // 2, 1))
+        _, fhs = timed(fr, fixed, max(args.repeats // 2, 1))
         pts = np.vstack([o.points_world for o in fr[0]])
         obs = evaluate_points(hs, pts, margin_m=0.005)
         row = {
@@ -314,6 +318,7 @@ def main() -> None:
             "points": int(len(pts)),
             "wcseg_median_ms": round(ms, 2),
             "wcseg_median_cpu_ms": round(CPU_MS[id(hs)], 2),
+            "wcseg_fixed_rules_median_cpu_ms": round(CPU_MS[id(fhs)], 2),
             "wcseg_hulls": len(hs),
             "wcseg_points_inside": obs["points_inside"],
             "wcseg_points_within_5mm": obs["points_inside_margin"],
