@@ -56,21 +56,21 @@ class BatchConfig:
     """Stop at the first failed frame."""
 
 
-def _task_hash(spec: FrameSpec, configs: dict[str, Any], seed: int) -> str:
+def _task_hash(
+    spec: FrameSpec, configs: dict[str, Any], seed: int, robot: dict | None = None
+) -> str:
     h = hashlib.sha256()
     for p in (spec.depth, spec.color, spec.camera):
         h.update((sha256_file(p) if p is not None and p.is_file() else "-").encode())
-    h.update(
-        json.dumps(
-            {
-                "configs": configs,
-                "camera_doc": spec.camera_doc,
-                "seed": seed,
-                "version": __version__,
-            },
-            sort_keys=True,
-        ).encode()
-    )
+    doc = {
+        "configs": configs,
+        "camera_doc": spec.camera_doc,
+        "seed": seed,
+        "version": __version__,
+    }
+    if robot is not None:  # the self-filter and this frame's q (absent: as before)
+        doc["robot_filter"] = robot
+    h.update(json.dumps(doc, sort_keys=True).encode())
     return h.hexdigest()
 
 
@@ -91,7 +91,10 @@ def _is_done(frame_dir: Path, task_hash: str) -> bool:
     )
 
 
-_ROW_KEYS = ("objects", "hulls", "points", "timings_s", "seconds", "warnings")
+_ROW_KEYS = (
+    "objects", "hulls", "points", "robot_points_removed", "timings_s", "seconds",
+    "warnings",
+)  # fmt: skip
 
 
 def _cached_row(frame_dir: Path, frame_id: str) -> dict:
@@ -121,6 +124,15 @@ def process_frame(task: dict) -> dict:
             camera=Path(task["camera"]) if task["camera"] else None,
             camera_doc=task["camera_doc"],
         )
+        man_extra: dict[str, Any] = {"task_hash": task["hash"]}
+        robot_filter = None
+        if task.get("robot") is not None:  # batch --robot: this frame's joint state
+            if task.get("q") is None:
+                raise DataError(task["q_error"])
+            from .batch_robot import CountingFilter
+
+            robot_filter = CountingFilter(task["robot"], task["q"])
+            man_extra["robot_filter"] = {**task["robot"], "q": task["q"]}
         with output_set(task["out_dir"]) as tmp:
             s = scan_to_hulls(
                 inp,
@@ -133,8 +145,9 @@ def process_frame(task: dict) -> dict:
                 command="batch",
                 objects_ply=False,
                 hulls_name=FRAME_HULLS,
-                extra_manifest={"task_hash": task["hash"]},
+                extra_manifest=man_extra,
                 write_dir=tmp,
+                robot_filter=robot_filter,
             )
             hulls, meta = read_hulls(tmp / FRAME_HULLS)
             extra = {k: v for k, v in meta.items() if k not in _DOC_KEYS}
@@ -147,6 +160,11 @@ def process_frame(task: dict) -> dict:
                 "objects": s["objects"],
                 "hulls": len(s["hulls"]),
                 "points": s["points"],
+                **(
+                    {"robot_points_removed": robot_filter.removed}
+                    if robot_filter is not None
+                    else {}
+                ),
                 "timings_s": s["timings_s"],
                 "seconds": round(time.perf_counter() - t0, 4),
             }
@@ -266,8 +284,12 @@ def run_batch(
     seed: int,
     cfg: BatchConfig,
     progress: Callable[[int, int, dict], None] | None = None,
+    robot: Any = None,
 ) -> dict:
-    """Process every frame of a sequence; returns the summary (also OUT/summary.json)."""
+    """Process every frame of a sequence; returns the summary (also OUT/summary.json).
+
+    robot : `batch_robot.BatchRobot` or None: remove the robot's own pixels from every
+    frame at its joint state (a frame without one fails)."""
     from .exchange.hulls_json import planes_from_doc, read_hulls, write_hulls
     from .tracking import assign_ids
 
@@ -279,6 +301,11 @@ def run_batch(
         raise ConfigError(f"--workers: must be >= 1, got {cfg.workers}")
     check_output_dir(out_dir)
     frames = discover_frames(input_dir)
+    joints: dict[str, Any] = {}
+    if robot is not None:
+        from .batch_robot import frame_joint_states
+
+        joints = frame_joint_states(Path(input_dir), frames, robot)
     for stale in out_dir.glob(".summary.json.*.tmp"):  # a killed run's half write
         stale.unlink(missing_ok=True)
     try:  # writable? said now, not after the first frame's work
@@ -298,7 +325,12 @@ def run_batch(
     tasks = []
     for spec in frames:
         fdir = out_dir / "frames" / spec.frame_id
-        h = _task_hash(spec, configs, seed)
+        q = joints.get(spec.frame_id)
+        rdoc = None
+        if robot is not None:
+            q = q if isinstance(q, list) else None
+            rdoc = {**robot.filter_doc(), "q": q}
+        h = _task_hash(spec, configs, seed, rdoc)
         if not cfg.force and _is_done(fdir, h):
             results[spec.frame_id] = _cached_row(fdir, spec.frame_id)
             continue
@@ -313,6 +345,9 @@ def run_batch(
                 "configs": configs,
                 "seed": seed,
                 "hash": h,
+                "robot": None if robot is None else robot.filter_doc(),
+                "q": q,
+                "q_error": joints.get(spec.frame_id) if q is None else None,
             }
         )
     n_total = len(frames)
@@ -395,6 +430,7 @@ def run_batch(
         "n_failed": len(failed),
         "n_not_run": sum(r["status"] == "not run" for r in rows),
         "n_tracks": len({i.split("-")[0] for m in maps for i in m.values()}),
+        **({} if robot is None else {"robot_filter": robot.filter_doc()}),
         "wall_s": round(time.perf_counter() - t_start, 3),
     }
     write_json_atomic(out_dir / "summary.json", summary)

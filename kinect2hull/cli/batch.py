@@ -9,7 +9,7 @@ import click
 
 from ..batch import ENGINES, BatchConfig, run_batch
 from ..config import FilterConfig, IngestConfig
-from ..errors import DataError
+from ..errors import ConfigError, DataError
 from ..segment import SegmentConfig
 from . import emit, main, opts_of, seed_option
 from .bag import bag_options, pop_bag_options
@@ -76,6 +76,20 @@ def _table(summary: dict) -> str:
 )
 @click.option("--force", is_flag=True, help="Recompute frames that already have results.")
 @click.option("--fail-fast", is_flag=True, help="Stop at the first failed frame.")
+@click.option("--robot", type=click.Choice(("jaco", "ur5")), default=None,
+              help="Remove this robot's own pixels from every frame, at the frame's "
+                   "joint state from INPUT/joint_states.csv.")  # fmt: skip
+@click.option("--robot-base", "robot_base", default=None, metavar="X,Y,Z",
+              help="--robot base position in the world frame (m).")  # fmt: skip
+@click.option("--robot-padding-m", type=float, default=0.01, show_default=True,
+              help="Self-filter padding added to the robot's link capsules.")  # fmt: skip
+@click.option("--joint-states", "joint_states", default=None,
+              type=click.Path(dir_okay=False, path_type=Path),
+              help="Joint-state file (default INPUT/joint_states.csv): header "
+                   "t,q1,...,qn (s, rad) or frame_id,q1,...,qn.")  # fmt: skip
+@click.option("--fps", type=float, default=30.0, show_default=True,
+              help="Frame rate giving frame times for a t column (sequences "
+                   "without timestamps; TUM frames have their own).")  # fmt: skip
 @bag_options(with_selector=False)
 @config_options(IngestConfig)
 @config_options(FilterConfig)
@@ -83,8 +97,9 @@ def _table(summary: dict) -> str:
 @seed_option
 @click.pass_context
 def batch_cmd(
-    ctx, input_dir, out, workers, engine, scheduler, force, fail_fast, **kwargs
-):
+    ctx, input_dir, out, workers, engine, scheduler, force, fail_fast, robot,
+    robot_base, robot_padding_m, joint_states, fps, **kwargs
+):  # fmt: skip
     """Convex hulls for every frame of a recorded depth sequence.
 
     INPUT is a folder of frame folders, numbered depth/colour images with one
@@ -95,8 +110,16 @@ def batch_cmd(
 
     INPUT may be a ROS bag (.bag, .mcap, .db3 or a ROS 2 bag folder) with --topic:
     its frames are written to OUT/bag_frames/ and processed as a frame sequence.
+
+    With --robot, each frame's joint state (a joint_states.csv row, by frame id or
+    interpolated at the frame's time) removes the arm's pixels before filtering, as
+    scan-to-hulls --robot --q does; a frame without one fails.
     """
     bag = pop_bag_options(input_dir, kwargs)
+    rcfg = _batch_robot(robot, robot_base, robot_padding_m, joint_states, fps)
+    if rcfg is not None and bag is not None:
+        raise ConfigError("--robot: not with a ROS bag input (give a frame sequence "
+                          "with a joint_states.csv)")  # fmt: skip
     icfg = config_from_options(IngestConfig, IngestConfig(), kwargs)
     fcfg = config_from_options(FilterConfig, FilterConfig(), kwargs)
     scfg = config_from_options(SegmentConfig, SegmentConfig(), kwargs)
@@ -116,8 +139,9 @@ def batch_cmd(
         )
     else:
         summary = run_batch(
-            input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_frame_line
-        )
+            input_dir, out, icfg, fcfg, scfg, opts.seed, bcfg, progress=_frame_line,
+            robot=rcfg,
+        )  # fmt: skip
     if not opts.quiet and not opts.json:  # the table is for people
         click.echo(_table(summary), err=True)
     emit(ctx, summary, f"summary in {out / 'summary.json'}")
@@ -128,3 +152,19 @@ def batch_cmd(
             f"(first: {first['frame_id']}: {first['error']}); see "
             f"{out / 'summary.json'}"
         )
+
+
+def _batch_robot(robot, base_text, padding_m, joint_states, fps):
+    """The `--robot` options as a BatchRobot (None without --robot)."""
+    if robot is None:
+        if base_text or joint_states:
+            raise ConfigError("--robot-base/--joint-states: only meaningful with --robot")
+        return None
+    from ..batch_robot import BatchRobot
+    from ..validate import parse_floats
+
+    base = tuple(parse_floats(base_text, 3, "--robot-base")) if base_text else None
+    js = str(joint_states) if joint_states else None
+    return BatchRobot(
+        robot=robot, base_xyz=base, padding_m=padding_m, joint_states=js, fps=fps
+    )

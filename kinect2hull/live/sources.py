@@ -104,6 +104,32 @@ class _Pacer:
         return now
 
 
+def read_joint_table(path: str | Path) -> tuple[str, list[str], np.ndarray]:
+    """A joint_states.csv: (name of its first column, that column's entries as text,
+    (m, n) joint values in radians). The header is `t,q1,...,qn` (t in seconds) or,
+    for `batch`, `frame_id,q1,...,qn`; DataError naming the file otherwise."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(f) if r]
+        head = [c.strip() for c in rows[0]] if rows else []
+        keys = [r[0].strip() for r in rows[1:]]
+        q = np.array([[float(x) for x in r[1:]] for r in rows[1:]], dtype=float)
+    except (OSError, ValueError, IndexError) as exc:
+        raise DataError(f"{path}: unreadable joint states ({exc})") from None
+    if len(head) < 2 or q.ndim != 2 or q.shape[1] != len(head) - 1 or len(q) == 0:
+        raise DataError(
+            f"{path}: expected a header t,q1,...,qn (or frame_id,q1,...,qn) and rows "
+            "of as many values"
+        )
+    return head[0], keys, q
+
+
+def frame_stamps(folder: Path, specs: list, fps: float) -> list[float]:
+    """Each frame's time (s): TUM frames their timestamps, other layouts index / fps."""
+    tum = (folder / "depth.txt").is_file() or any(folder.glob("assoc*.txt"))
+    return [float(s.frame_id) if tum else i / fps for i, s in enumerate(specs)]
+
+
 class JointStream:
     """Joint states (t_s (m,), q (m, n)) interpolated linearly at any time."""
 
@@ -118,15 +144,14 @@ class JointStream:
 
     @classmethod
     def read_csv(cls, path: Path) -> JointStream:
+        key, keys, q = read_joint_table(path)
         try:
-            with open(path, newline="", encoding="utf-8") as f:
-                rows = list(csv.reader(f))
-            data = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
-        except (OSError, ValueError) as exc:
-            raise DataError(f"{path}: unreadable joint states ({exc})") from None
-        if data.ndim != 2 or data.shape[1] < 2:
-            raise DataError(f"{path}: expected columns t,q1,...,qn")
-        return cls(data[:, 0], data[:, 1:], str(path))
+            t = np.array([float(k) for k in keys], dtype=float)
+        except ValueError:
+            raise DataError(
+                f"{path}: expected columns t,q1,...,qn (times in s), got {key!r} first"
+            ) from None
+        return cls(t, q, str(path))
 
     def at(self, t_s: float) -> np.ndarray:
         """(n,) joints at t_s (held constant outside the recorded span)."""
@@ -153,10 +178,7 @@ class RecordedSource:
         self.pacer = _Pacer(rate)
         if not (np.isfinite(fps) and fps > 0):
             raise ConfigError(f"--fps: must be > 0, got {fps}")
-        tum = (self.folder / "depth.txt").is_file() or any(self.folder.glob("assoc*.txt"))
-        self.stamps = [
-            float(s.frame_id) if tum else i / fps for i, s in enumerate(self.specs)
-        ]
+        self.stamps = frame_stamps(self.folder, self.specs, fps)
         self.max_frames = max_frames
         self.read_color = read_color
         self.camera_override = camera_override
