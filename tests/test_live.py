@@ -194,7 +194,7 @@ def test_closed_loop_short_run(tmp_path):
     assert m["cycles"] == 100 and m["published_sets"] >= 9
     assert m["closed_loop_penetrations"] == 0 and m["arm_phantoms"] == 0
     assert all(r["hull_age_s"] <= 0.1 + 0.1 + 1e-9 for r in run.rows[20:])
-    written = write_closed_loop(tmp_path / "cl", run)
+    written = write_closed_loop(tmp_path / "cl", run, gif=False)  # GIF: test_live_gif
     assert {p.name for p in written} == {"trajectory.csv", "metrics.json", "replay.png"}
     rows = (tmp_path / "cl" / "trajectory.csv").read_text().splitlines()
     assert len(rows) == 101

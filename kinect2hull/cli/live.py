@@ -51,7 +51,9 @@ _CONTROLLERS = ("sliding", "spring-damper", "servo")
                    "controller at 100 Hz on the live hulls; needs -o.")  # fmt: skip
 @click.option("-o", "replay_out", type=click.Path(file_okay=False), default=None,
               help="Closed-loop output folder (trajectory.csv, metrics.json, "
-                   "replay.png).")  # fmt: skip
+                   "replay.png, arm.gif + arm_gif.json).")  # fmt: skip
+@click.option("--no-gif", is_flag=True,
+              help="Closed loop: no arm GIF (the slowest output).")  # fmt: skip
 @click.option("--latency-ms", type=float, default=100.0, show_default=True,
               help="Closed loop: frame -> hulls latency in simulated time.")  # fmt: skip
 @click.option("--max-time", "max_time_s", type=float, default=None,
@@ -61,7 +63,7 @@ _CONTROLLERS = ("sliding", "spring-damper", "servo")
 @click.pass_context
 def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale, rate,
              fps, duration_s, max_frames, camera_json, publish, out_dir, inline,
-             prerender, replay_ctl, replay_out, latency_ms, max_time_s,
+             prerender, replay_ctl, replay_out, no_gif, latency_ms, max_time_s,
              short):  # fmt: skip
     """Depth stream -> robot self-filter -> incremental hulls -> ZeroMQ, at camera rate.
 
@@ -77,7 +79,8 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
 
     if replay_ctl is not None or replay_out is not None:
         return _closed_loop(ctx, synthetic, robot, replay_ctl, replay_out, padding_m,
-                            scale, fps, latency_ms, max_time_s, short)  # fmt: skip
+                            scale, fps, latency_ms, max_time_s, short,
+                            gif=not no_gif)  # fmt: skip
     if (source is None) == (synthetic is None):
         raise ConfigError("live: give a SOURCE or --synthetic NAME (one of them)")
     if source is not None and source.startswith("camera:"):
@@ -117,7 +120,7 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
 
 
 def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
-                 latency_ms, max_time_s, short):  # fmt: skip
+                 latency_ms, max_time_s, short, gif=True):  # fmt: skip
     from ..errors import ConfigError
 
     if controller is None or out is None:
@@ -138,7 +141,7 @@ def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
     live_cfg = LiveConfig(selffilter=SelfFilterConfig(padding_m=padding_m, scale=scale),
                           seed=seed)  # fmt: skip
     run = run_closed_loop(cfg, live_cfg, seed)
-    written = write_closed_loop(out, run)
+    written = write_closed_loop(out, run, gif=gif)
     m = run.metrics
     emit(ctx, {**m, "outputs": [str(p) for p in written]},
          f"{m['controller']}: {m['closed_loop_penetrations']} penetrations (objects "

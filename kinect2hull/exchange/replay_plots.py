@@ -93,28 +93,47 @@ def write_replay_png(
     return write_bytes_atomic(path, data)
 
 
+def gif_indices(n_samples: int, n_frames: int) -> np.ndarray:
+    """The run samples an arm GIF of `n_frames` frames shows (evenly spaced)."""
+    return np.linspace(0, max(n_samples - 1, 0), n_frames).astype(int)
+
+
+def _draw_hulls(top, side, hulls) -> list:
+    """Top outlines and front bounding boxes of `hulls`; the artists drawn."""
+    out = []
+    for poly in _hull_outlines(hulls):
+        out += top.fill(poly[:, 0], poly[:, 1], color="0.8", ec="0.4")
+    for h in hulls:
+        lo, hi = h.vertices.min(axis=0), h.vertices.max(axis=0)
+        out += side.fill(
+            [lo[0], hi[0], hi[0], lo[0]],
+            [lo[2], lo[2], hi[2], hi[2]],
+            color="0.8",
+            ec="0.4",
+        )
+    return out
+
+
 def write_arm_gif(
-    path: str | Path, model, hulls: Sequence, run, n_frames: int = 60, fps: int = 10
+    path: str | Path,
+    model,
+    hulls: Sequence,
+    run,
+    n_frames: int = 60,
+    fps: int = 10,
+    hulls_at=None,
 ) -> Path:
     """Animated GIF (side-by-side top and front views) of the arm's capsules along
-    `run`, `n_frames` frames evenly spaced in time (matplotlib + Pillow)."""
+    `run`, `n_frames` frames evenly spaced in time (`gif_indices`; matplotlib +
+    Pillow). `hulls` are drawn in every frame; `hulls_at` (run sample index -> hulls),
+    when given, replaces them frame by frame (hulls that change during the run)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     from ..robots import collision_geometry
 
     plt = _mpl()
     fig, (top, side) = plt.subplots(1, 2, figsize=(7, 3.4))
-    outlines = _hull_outlines(hulls)
-    for poly in outlines:
-        top.fill(poly[:, 0], poly[:, 1], color="0.8", ec="0.4")
-    for h in hulls:
-        lo, hi = h.vertices.min(axis=0), h.vertices.max(axis=0)
-        side.fill(
-            [lo[0], hi[0], hi[0], lo[0]],
-            [lo[2], lo[2], hi[2], hi[2]],
-            color="0.8",
-            ec="0.4",
-        )
+    drawn = _draw_hulls(top, side, hulls)
     side.axhline(0.0, color="k", lw=0.8)
     for ax, title in ((top, "top (x-y)"), (side, "front (x-z)")):
         ax.set_aspect("equal")
@@ -123,7 +142,7 @@ def write_arm_gif(
     top.set_ylim(-0.5, 0.5)
     side.set_xlim(-0.2, 0.8)
     side.set_ylim(-0.05, 0.9)
-    idx = np.linspace(0, max(len(run.t_s) - 1, 0), n_frames).astype(int)
+    idx = gif_indices(len(run.t_s), n_frames)
     lines_top = [top.plot([], [], lw=3, color="tab:blue", solid_capstyle="round")[0]
                  for _ in model.capsules]  # fmt: skip
     lines_side = [side.plot([], [], lw=3, color="tab:blue", solid_capstyle="round")[0]
@@ -132,14 +151,19 @@ def write_arm_gif(
     label = fig.suptitle("")
 
     def draw(k):
+        nonlocal drawn
         i = idx[k]
+        if hulls_at is not None:
+            for a in drawn:
+                a.remove()
+            drawn = _draw_hulls(top, side, hulls_at(i))
         geo = collision_geometry(model, run.q[i])
         for j, seg in enumerate(geo.capsules):
             lines_top[j].set_data(seg[:, 0], seg[:, 1])
             lines_side[j].set_data(seg[:, 0], seg[:, 2])
         trail_top.set_data(run.ee[: i + 1, 0], run.ee[: i + 1, 1])
         label.set_text(f"{run.controller}  t = {run.t_s[i]:.1f} s")
-        return [*lines_top, *lines_side, trail_top, label]
+        return [*drawn, *lines_top, *lines_side, trail_top, label]
 
     anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
     with tempfile.TemporaryDirectory() as tmp:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -65,6 +66,11 @@ class ClosedLoopRun:
     metrics: dict
     hull_snapshots: list[tuple[float, list]]  # (t, hulls) at some published sets
     true_footprints: dict
+    live_sets: list[tuple[float, float, list]] = field(default_factory=list)
+    """Every published hull set: (time it became live, its frame's stamp, hulls); row
+    key "hull_set" is the index of the set live at that cycle."""
+    model: Any = None
+    """The robot model the controller ran (the closed hand's capsules)."""
 
 
 def _truth_hullset(scene: LiveScene, t: float):
@@ -139,6 +145,7 @@ def run_closed_loop(
     prog = _Progress()
     rows: list[dict] = []
     snaps: list[tuple[float, list]] = [(0.0, first.hulls)]
+    live_sets: list[tuple[float, float, list]] = [(0.0, first.stamp_s, first.hulls)]
     k_frame, n_steps, t = 1, 0, 0.0
     events: list[dict] = []
 
@@ -164,6 +171,7 @@ def run_closed_loop(
             _, res = pending.pop(0)
             env = Environment(hullset=HullSet.from_hulls(res.hulls), planes=planes)
             hull_t = res.stamp_s
+            live_sets.append((t, res.stamp_s, res.hulls))
             phantoms += count_phantoms(res)
             published += 1
             if published % 30 == 0:
@@ -188,7 +196,8 @@ def run_closed_loop(
         rows.append({"t": t, "q": q.copy(), "tool": p_tool, "d_true_m": d_obj,
                      "d_table_m": d_table, "d_published_m": float(out.min_distance_m),
                      "hull_age_s": t - hull_t, "phase": prog.index,
-                     "status": out.status})  # fmt: skip
+                     "status": out.status,
+                     "hull_set": len(live_sets) - 1})  # fmt: skip
         q = q + out.qdot * dt
         n_steps += 1
         t = round(n_steps * dt, 9)
@@ -222,4 +231,4 @@ def run_closed_loop(
         "start": [np.asarray(m.vertices)[:, :2] for m in scene.object_meshes(0.0)],
         "end": [np.asarray(m.vertices)[:, :2] for m in scene.object_meshes(t)],
     }
-    return ClosedLoopRun(rows, metrics, snaps, foot)
+    return ClosedLoopRun(rows, metrics, snaps, foot, live_sets, model)

@@ -94,16 +94,68 @@ def read_stream(path: str | Path) -> Iterator[list[bytes]]:
         yield parts
 
 
-def write_closed_loop(out_dir: str | Path, run) -> list[Path]:
-    """OUT/trajectory.csv, metrics.json, replay.png of a `closed_loop` run."""
+GIF_MAX_FRAMES = 120  # the closed loop's arm GIF: at most this many frames (10 fps)
+
+
+def write_closed_loop(
+    out_dir: str | Path, run, gif: bool = True, gif_frames: int = GIF_MAX_FRAMES
+) -> list[Path]:
+    """OUT/trajectory.csv, metrics.json, replay.png and (with `gif`) arm.gif +
+    arm_gif.json of a `closed_loop` run, as one output set (all new files or the old
+    ones). arm.gif shows the arm and the hull set live at each of its frames
+    (`min(gif_frames, cycles)` frames evenly spaced in time); arm_gif.json records, per
+    GIF frame, the time, which published set was live (index, frame stamp) and its
+    hulls' ids and centroids."""
+    from ..exchange.atomic import output_set
+
+    out = Path(out_dir)
+    with output_set(out) as tmp:
+        written = _write_closed_loop_files(tmp, run)
+        if gif and run.rows:
+            written += _write_gif(tmp, run, gif_frames)
+    return [out / p.name for p in written]
+
+
+def _write_gif(out: Path, run, n_frames: int) -> list[Path]:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ..exchange.replay_plots import gif_indices, write_arm_gif
+
+    rows = run.rows
+    sets = [r["hull_set"] for r in rows]
+    trace = SimpleNamespace(
+        t_s=np.array([r["t"] for r in rows]),
+        q=np.array([r["q"] for r in rows]),
+        ee=np.array([r["tool"] for r in rows]),
+        controller=run.metrics["controller"],
+    )
+    n = max(min(int(n_frames), len(rows)), 1)
+    gif = write_arm_gif(out / "arm.gif", run.model, [], trace, n_frames=n,
+                        hulls_at=lambda i: run.live_sets[sets[i]][2])  # fmt: skip
+    frames = []
+    for i in gif_indices(len(rows), n):
+        live_t, stamp, hulls = run.live_sets[sets[i]]
+        frames.append({"t_s": round(float(rows[i]["t"]), 3), "hull_set": sets[i],
+                       "live_since_s": round(float(live_t), 3),
+                       "frame_stamp_s": round(float(stamp), 3),
+                       "hull_ids": [h.id for h in hulls],
+                       "hull_centroids_m": [np.round(h.centroid, 4).tolist()
+                                            for h in hulls]})  # fmt: skip
+    doc = {"schema": "kinect2hull.closed_loop_gif/1", "frames": frames,
+           "published_sets": len(run.live_sets)}  # fmt: skip
+    return [gif, write_json_atomic(out / "arm_gif.json", doc)]
+
+
+def _write_closed_loop_files(out: Path, run) -> list[Path]:
+    """trajectory.csv, metrics.json, replay.png into `out`."""
     import io
 
     import numpy as np
 
     from ..exchange.atomic import write_bytes_atomic
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
     w = csv.writer(buf)
     n = len(run.rows[0]["q"]) if run.rows else 0
