@@ -280,12 +280,22 @@ def hull_inconsistency(h: Hull, tol_m: float = CONSISTENCY_TOL_M) -> str | None:
     except (QhullError, ValueError):
         return "vertices span no volume (flat or collinear)"
     # Each facet of the vertices' hull must bound the planes' region too: probe the
-    # point at distance L (the hull's size) along the facet's normal from its centroid;
-    # the facet's plane gives exactly L there and no other plane can, so a plane set
-    # missing it falls short (by L (1 - cos angle) for the nearest remaining normal).
-    size = max(float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))), tol_m)
-    cen = v[ch.simplices].mean(axis=1)
-    probe = cen + size * ch.equations[:, :3]
+    # point at distance L along the facet's normal from its centroid; the facet's plane
+    # gives exactly L there and no other plane can, so a plane set missing it falls
+    # short (by L (1 - cos angle) for the nearest remaining normal). L is the facet's
+    # smallest altitude: a missing facet lets the region bulge by about that width
+    # times the angle, so a sliver facet (two vertices a fraction of a micrometre apart,
+    # as rounding the written vertices to 1e-9 m can make) is no inconsistency, while a
+    # missing side of a thin hull (the facets that bound it sideways) is.
+    tri = v[ch.simplices]
+    edges = np.stack(
+        [tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]]
+    )
+    longest = np.linalg.norm(edges, axis=2).max(axis=0)
+    area2 = np.linalg.norm(np.cross(edges[0], edges[1]), axis=1)
+    size = np.maximum(area2 / np.maximum(longest, 1e-300), tol_m)
+    cen = tri.mean(axis=1)
+    probe = cen + size[:, None] * ch.equations[:, :3]
     reach = (probe @ p[:, :3].T + p[:, 3]).max(axis=1)
     short = np.flatnonzero(reach < size - tol_m)
     if len(short):
