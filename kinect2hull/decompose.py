@@ -34,6 +34,7 @@ from .completion import complete_points
 from .errors import DataError
 from .hullops import bounded_hull
 from .hulls import Hull
+from .pieces import Decomposition, denoise
 
 # grid cap: a 0.5 m object at 5 mm is 100^3 = 1e6 cells; beyond that the voxel grows
 _MAX_CELLS = 2_000_000
@@ -125,7 +126,6 @@ def object_mesh(
     config,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Watertight mesh (world vertices, faces) of one completed object, plus meta."""
-    from .segment import denoise
 
     pts = denoise(
         np.asarray(points, dtype=np.float64), config.denoise_k, camera.center_world
@@ -274,7 +274,6 @@ def coacd_objects(
     objects, camera: Camera, support_plane, config, rng: np.random.Generator
 ):
     """The "coacd" method of `segment.decompose_objects_labeled` (same result type)."""
-    from .segment import Decomposition
 
     seed = int(rng.integers(2**31 - 1))
     params = {
