@@ -103,6 +103,7 @@ def run_replay(
     phases: str = "full",
     cfg: sim.ReplayConfig | None = None,
     progress: Callable[[str, float, float], None] | None = None,
+    label: str | Path | None = None,
 ) -> dict[str, Any]:
     """Replay the demo on `hulls_path`, write OUT (see module doc); summary dict.
 
@@ -118,6 +119,7 @@ def run_replay(
                 f"--controller: unknown {c!r} (known: {', '.join(CONTROLLERS)})"
             )
     cfg = sim.ReplayConfig() if cfg is None else cfg
+    name_in_messages = hulls_path if label is None else label  # a temp set's final name
     hulls, meta = read_hulls(hulls_path)
     planes = planes_from_doc(meta, str(hulls_path))
     if not hulls:
@@ -135,7 +137,7 @@ def run_replay(
         )
         log.warning(
             "replay: %s: skipped %.2f m of %s: %s",
-            hulls_path,
+            name_in_messages,
             sk["arc_m"],
             what,
             sk["reason"],
@@ -153,7 +155,7 @@ def run_replay(
         if m["status"] != "completed":
             log.warning(
                 "replay: %s: %s %s (%d of %d contours completed)",
-                hulls_path,
+                name_in_messages,
                 name,
                 m["status"],
                 m["contours_completed"],
@@ -161,7 +163,7 @@ def run_replay(
             )
     doc = {
         "demo": demo,
-        "hulls": str(hulls_path),
+        "hulls": str(name_in_messages),
         "robot": "jaco",
         "hand": cfg.tool.hand,
         "seed": seed,

@@ -313,7 +313,9 @@ def run_cmd(ctx, recipe: Path, out: Path | None, require_objects: bool):
             for fmt in r.formats
         ]
         if "replay" in r.extra:
-            s["replay"] = _replay(r.extra["replay"], tmp, opts_of(ctx).seed, recipe)
+            s["replay"] = _replay(
+                r.extra["replay"], tmp, opts_of(ctx).seed, recipe, final_dir=out_dir
+            )
     text = _scan_text(s) + "".join(f"\n  exported {p}" for p in s["exports"])
     if "replay" in s:
         s["replay"] = _retarget(s["replay"], tmp, out_dir)
@@ -335,7 +337,9 @@ def _retarget(obj, tmp: Path, out_dir: Path):
 _REPLAY_KEYS = ("demo", "controllers", "gifs")
 
 
-def _replay(table: dict, out_dir: Path, seed: int, recipe: Path) -> dict:
+def _replay(
+    table: dict, out_dir: Path, seed: int, recipe: Path, final_dir: Path | None = None
+) -> dict:
     """The recipe's [replay] table: the robot replay on the hulls just written."""
     if not isinstance(table, dict) or set(table) - set(_REPLAY_KEYS):
         bad = sorted(set(table) - set(_REPLAY_KEYS)) if isinstance(table, dict) else table
@@ -348,7 +352,10 @@ def _replay(table: dict, out_dir: Path, seed: int, recipe: Path) -> dict:
     if "controllers" in table:
         kw["controllers"] = tuple(table["controllers"])
     log.info("replay: %s", ", ".join(kw.get("controllers", ("all controllers",))))
-    return run_replay(out_dir / "hulls.json", out_dir / "replay", seed=seed, **kw)
+    label = None if final_dir is None else final_dir / "hulls.json"
+    return run_replay(
+        out_dir / "hulls.json", out_dir / "replay", seed=seed, label=label, **kw
+    )
 
 
 def _replay_text(rep: dict, where: Path) -> str:
