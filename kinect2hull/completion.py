@@ -306,16 +306,18 @@ def complete_carved(
     seen-free sample (`FreeSpace.clip`), so the completed set grows only into unknown
     space (the part's own shadow, an occluder's shadow, pixels without depth):
 
-    1. into occluded regions: horizontally across the view (both sides) and back toward
-       the camera, by up to `occluded_extent_factor` times the part's visible extent.
-       Beside a seen silhouette the background is free and the sweep stops within the
-       min-filter's pixels; behind an occluder (nearer depth, or no depth) it goes on,
-       so a half-hidden object is completed into the occluder's shadow; these paths
-       also stop on seen surfaces of other things (`owner_id`: the table at its foot);
-    2. away from the camera by the thickness prior T (module docstring: depth ~ width,
-       minus what is seen; the minimum thickness when a flat top is seen over most of
-       the width of a part that reaches the support), each point along its own
-       viewing ray made horizontal, clipped the same way;
+    1. into occluded regions, from the part's silhouette: horizontally across the view
+       (both sides), toward and away from the camera, by up to
+       `occluded_extent_factor` times the part's visible extent, and only through
+       space hidden behind something nearer (an occluder, another part). Beside a seen
+       silhouette the background is free and the sweep does not move; behind an
+       occluder it goes on, so a half-hidden object is completed into its shadow;
+    2. away from the camera by the thickness prior T (depth ~ width minus what is
+       seen, per horizontal slab: `_slice_thickness`; only `min_thickness_m` when the
+       top outlines the footprint of a part that reaches the support: a top as deep as
+       wide, or as wide as the part with the background seen behind its far edge),
+       each point along its own viewing ray made horizontal, clipped beyond
+       `min_thickness_m`;
     3. silhouette growth by `silhouette_px` pixels across and up (inside the
        min-filtered band, so never into seen-free space);
     4. straight down to `ground_below_m` below the support plane, clipped: a part
