@@ -36,7 +36,7 @@ With the frame's depth image ("extrude" with a `FreeSpace`, the default of the w
 stage), the completion is carved instead (`complete_carved`): every path above is
 clipped per point where the camera sees empty space, the drop goes to the table only
 where the space below is hidden, and parts grow into occluders' shadows. The fixed
-rules below remain for clouds without a depth image.
+rules above remain for clouds without a depth image.
 
 The completed points are used only to build hulls; they never replace the observed
 points or their labels.
