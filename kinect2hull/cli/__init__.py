@@ -297,6 +297,8 @@ class Group(click.Group):
     ):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, False, **kw)
+        if args is None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, _on_sigint)
         try:
             self._main(args, prog_name, complete_var, **kw)
         finally:
@@ -342,6 +344,12 @@ class Group(click.Group):
             click.echo("error: interrupted", err=True)
             sys.exit(130)
         except Exception as exc:  # one line for people; --debug shows the traceback
+            if _SIGINT_SEEN or _caused_by_interrupt(exc):
+                # a Ctrl-C that surfaced as another error (numba's dispatcher turns a
+                # KeyboardInterrupt in compiled code into a SystemError; a worker
+                # thread's state may be half-updated): still an interruption
+                click.echo("error: interrupted", err=True)
+                sys.exit(130)
             if _debug_requested():
                 raise
             click.echo(
@@ -350,6 +358,27 @@ class Group(click.Group):
                 err=True,
             )
             sys.exit(1)
+
+
+_SIGINT_SEEN = False
+
+
+def _on_sigint(signum, frame) -> None:
+    """SIGINT handler of the command-line process: remember it, then interrupt as
+    Python's default handler does."""
+    global _SIGINT_SEEN
+    _SIGINT_SEEN = True
+    raise KeyboardInterrupt
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _debug_requested() -> bool:
