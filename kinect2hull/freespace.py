@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
+from .lineofsight import kinect_sigma_z_m
 
 
 def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
@@ -83,8 +84,7 @@ class FreeSpace:
         v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy)
         ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
         flat = (np.where(ok, v, 0.0) * w + np.where(ok, u, 0.0)).astype(np.int64)
-        # sigma_z at normal incidence (noise.axial_sigma_m with theta = 0), inlined
-        band = self.tol_m + self.tol_sigma * (0.0012 + 0.0019 * (z - 0.4) ** 2)
+        band = self.tol_m + self.tol_sigma * kinect_sigma_z_m(z)  # wcseg's band
         return z, ok, flat, band
 
     def blocked(
