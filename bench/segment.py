@@ -38,11 +38,10 @@ from kinect2hull.errors import DataError  # noqa: E402
 from kinect2hull.evaluate import (  # noqa: E402
     EvalConfig,
     TrueObject,
-    View,
     evaluate_hulls,
     evaluate_points,
 )
-from kinect2hull.exchange.scene_json import read_scene  # noqa: E402
+from kinect2hull.exchange.scene_json import read_ground_truth, read_scene  # noqa: E402
 from kinect2hull.filters import filter_cloud  # noqa: E402
 from kinect2hull.segment import ObjectCloud, SegmentConfig, decompose_objects  # noqa: E402
 
@@ -110,33 +109,13 @@ held-out set, were looked at once and led to one change; they are no longer held
 NAMED = ("occluder", "l-endon", "touching-boxes", "box-wall", "laptop")
 
 
-def truth_of(folder: Path):
-    """Ground truth of a synthetic frame folder: objects (with parts) and the view."""
-    from kinect2hull.exchange.scene_json import read_scene_surfaces
-
-    gt, rest = read_scene(folder / "scene.json")
-    truth = [
-        TrueObject(
-            o.name,
-            o.vertices,
-            o.faces,
-            kind=o.kind,
-            parts=tuple((p.vertices, p.faces) for p in o.parts),
-            volume_m3=o.volume_m3,
-        )
-        for o in gt
-    ]
-    meshes, _, _ = read_scene_surfaces(folder / "scene.json")
-    return truth, [(m.vertices, m.faces) for m in meshes], rest
-
-
 def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
     """synth -> filter -> segment -> evaluate for one layout; per-object rows."""
     from kinect2hull.synth import SynthConfig
 
     folder = tmp / f"{layout}-{seed}"
     pipeline.run_synth(folder, SynthConfig(), seed, 1, layout=layout)
-    truth, surfaces, rest = truth_of(folder)
+    truth, view, plane = read_ground_truth(folder / "scene.json")
     try:
         frame = load(folder)
     except DataError as exc:  # nothing left after filtering: every object missed
@@ -146,14 +125,13 @@ def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
                 "objects": [{"name": t.name, "kind": t.kind, **missed}
                             for t in truth]}  # fmt: skip
     ms, hulls = timed(frame, cfg, 1)
-    view = View(frame[1].center_world, surfaces)
     r = evaluate_hulls(
         hulls,
         truth,
         np.random.default_rng(0),
         EvalConfig(n_volume_samples=60000, n_recall_samples=10000),
         view=view,
-        support_plane=np.asarray(rest["support_plane"]),
+        support_plane=plane,
     )
     return {
         "ms": round(ms, 1),

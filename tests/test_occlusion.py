@@ -13,33 +13,41 @@ import pytest
 
 from kinect2hull import pipeline
 from kinect2hull.config import FilterConfig, IngestConfig
-from kinect2hull.evaluate import EvalConfig, TrueObject, View, evaluate_hulls
-from kinect2hull.exchange.scene_json import read_scene
+from kinect2hull.evaluate import EvalConfig, evaluate_hulls
+from kinect2hull.exchange.scene_json import read_ground_truth
 from kinect2hull.filters import filter_cloud
 from kinect2hull.segment import ObjectCloud, SegmentConfig, decompose_objects
 from kinect2hull.synth import SynthConfig
 
 
-@pytest.fixture(scope="module")
-def occluder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("occluder")
-    pipeline.run_synth(out, SynthConfig(), 0, 1, layout="occluder")
+def _frame(tmp_path_factory, layout: str):
+    """A rendered layout through the filters: (cloud, filter result, objects, truth,
+    view) -- the truth and view from its scene.json."""
+    out = tmp_path_factory.mktemp(layout)
+    pipeline.run_synth(out, SynthConfig(), 0, 1, layout=layout)
     cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
     res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
     objs = [
         ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
         for k, o in enumerate(res.objects)
     ]
-    gt, _ = read_scene(out / "scene.json")
-    truth = [
-        TrueObject(o.name, o.vertices, o.faces, kind=o.kind, volume_m3=o.volume_m3)
-        for o in gt
-    ]
-    return cloud, res, objs, truth
+    truth, view, _ = read_ground_truth(out / "scene.json")
+    return cloud, res, objs, truth, view
 
 
-def _rows(frame, carve: bool):
-    cloud, res, objs, truth = frame
+@pytest.fixture(scope="module")
+def occluder(tmp_path_factory):
+    return _frame(tmp_path_factory, "occluder")
+
+
+@pytest.fixture(scope="module")
+def box_wall(tmp_path_factory):
+    return _frame(tmp_path_factory, "box-wall")
+
+
+def _rows(frame, carve: bool, cfg: EvalConfig, with_view: bool = False):
+    """Per-object evaluation rows, the whole report and the hulls of one frame."""
+    cloud, res, objs, truth, view = frame
     hulls = decompose_objects(
         objs,
         cloud.camera,
@@ -52,14 +60,20 @@ def _rows(frame, carve: bool):
         hulls,
         truth,
         np.random.default_rng(0),
-        EvalConfig(n_surface_samples=5000, n_volume_samples=20000, n_recall_samples=5000),
+        cfg,
+        view=view if with_view else None,
         support_plane=res.support_plane,
     )
     return {o["name"]: o for o in r["objects"]}, r, hulls
 
 
+_OCCLUDER_EVAL = EvalConfig(
+    n_surface_samples=5000, n_volume_samples=20000, n_recall_samples=5000
+)
+
+
 def test_cylinder_behind_an_occluder_reaches_the_table_and_its_back(occluder):
-    rows, r, hulls = _rows(occluder, carve=True)
+    rows, r, hulls = _rows(occluder, True, _OCCLUDER_EVAL)
     cyl = rows["cylinder"]
     assert cyl["coverage"] >= 0.99 and cyl["volume_recall"] >= 0.99
     mine = [h for h in hulls if h.id in cyl["hull_ids"]]
@@ -67,56 +81,20 @@ def test_cylinder_behind_an_occluder_reaches_the_table_and_its_back(occluder):
     assert r["phantom_hulls"] == 0
     assert r["support_penetration_m"] <= 0.003
     # the fixed rules do not get there on the same segmentation
-    old, _, _ = _rows(occluder, carve=False)
+    old, _, _ = _rows(occluder, False, _OCCLUDER_EVAL)
     assert old["cylinder"]["coverage"] < cyl["coverage"]
-
-
-@pytest.fixture(scope="module")
-def box_wall(tmp_path_factory):
-    out = tmp_path_factory.mktemp("boxwall")
-    pipeline.run_synth(out, SynthConfig(), 0, 1, layout="box-wall")
-    cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
-    res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
-    objs = [
-        ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
-        for k, o in enumerate(res.objects)
-    ]
-    from kinect2hull.exchange.scene_json import read_scene_surfaces
-
-    gt, _ = read_scene(out / "scene.json")
-    truth = [
-        TrueObject(o.name, o.vertices, o.faces, kind=o.kind, volume_m3=o.volume_m3)
-        for o in gt
-    ]
-    meshes, _, _ = read_scene_surfaces(out / "scene.json")
-    view = View(cloud.camera.center_world, [(m.vertices, m.faces) for m in meshes])
-    return cloud, res, objs, truth, view
 
 
 def test_box_in_front_of_a_wall_stays_out_of_seen_free_space(box_wall):
     """The camera sees the wall over and beside the box: no completion may extend the
     box back into that space (the fixed rule extruded boxes by up to 13 cm there)."""
-    cloud, res, objs, truth, view = box_wall
-    rows = {}
-    for carve in (True, False):
-        hulls = decompose_objects(
-            objs,
-            cloud.camera,
-            cloud.depth_m,
-            res.support_plane,
-            SegmentConfig(free_space_carving=carve),
-            np.random.default_rng(0),
-        )
-        r = evaluate_hulls(
-            hulls,
-            truth,
-            np.random.default_rng(0),
-            EvalConfig(
-                n_surface_samples=5000, n_volume_samples=30000, n_recall_samples=5000
-            ),
-            view=view,
-        )
-        rows[carve] = {o["name"]: o for o in r["objects"]}["box"]
+    cfg = EvalConfig(
+        n_surface_samples=5000, n_volume_samples=30000, n_recall_samples=5000
+    )
+    rows = {
+        carve: _rows(box_wall, carve, cfg, with_view=True)[0]["box"]
+        for carve in (True, False)
+    }
     box = rows[True]
     assert box["coverage"] >= 0.99 and box["volume_recall"] >= 0.99
     assert box["seen_free_volume"] <= 0.10

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from ..errors import ConfigError
-from ..evaluate import EvalConfig, TrueObject, View, evaluate_hulls, evaluate_points
+from ..evaluate import EvalConfig, evaluate_hulls, evaluate_points
 from ..exchange.hulls_json import read_hulls
 from . import emit, main, opts_of
 
@@ -80,24 +80,9 @@ def evaluate_cmd(ctx, hulls, scene, points, margin_m, surface_samples, volume_sa
     )
     truth = None
     if scene is not None:
-        from ..exchange.scene_json import read_scene, read_scene_surfaces
+        from ..exchange.scene_json import read_ground_truth
 
-        objs, rest = read_scene(scene)
-        truth = [
-            TrueObject(
-                o.name,
-                o.vertices,
-                o.faces,
-                kind=o.kind,
-                parts=tuple((p.vertices, p.faces) for p in o.parts),
-                volume_m3=o.volume_m3,
-            )
-            for o in objs
-        ]
-        meshes, _, _ = read_scene_surfaces(scene)
-        c2w = np.asarray(rest.get("camera_to_world", np.eye(4)), dtype=np.float64)
-        view = View(c2w[:3, 3], [(m.vertices, m.faces) for m in meshes])
-        plane = rest.get("support_plane")
+        truth, view, plane = read_ground_truth(scene)
     pts = None
     if points is not None:
         from ..exchange.clouds import read_cloud
@@ -123,7 +108,7 @@ def evaluate_cmd(ctx, hulls, scene, points, margin_m, surface_samples, volume_sa
                     np.random.default_rng(seed),
                     cfg,
                     view=view,
-                    support_plane=None if plane is None else np.asarray(plane),
+                    support_plane=plane,
                 )
             )
         if pts is not None:

@@ -183,3 +183,31 @@ def read_scene_surfaces(
             owner.append(-1)
             role.append(r)
     return meshes, owner, role
+
+
+def read_ground_truth(path: str | Path):
+    """scene.json as `evaluate.evaluate_hulls` takes it: (objects, view, support plane).
+
+    objects : list of `evaluate.TrueObject` (kind, parts and exact volume included);
+    view : `evaluate.View`, the camera centre and every surface (objects' parts, table,
+    floor, structures) for the seen-free test; support plane : (4,) array or None.
+    """
+    from ..evaluate import TrueObject, View
+
+    objs, rest = read_scene(path)
+    truth = [
+        TrueObject(
+            o.name,
+            o.vertices,
+            o.faces,
+            kind=o.kind,
+            parts=tuple((q.vertices, q.faces) for q in o.parts),
+            volume_m3=o.volume_m3,
+        )
+        for o in objs
+    ]
+    meshes, _, _ = read_scene_surfaces(path)
+    c2w = np.asarray(rest.get("camera_to_world", np.eye(4)), dtype=np.float64)
+    view = View(c2w[:3, 3], [(m.vertices, m.faces) for m in meshes])
+    plane = rest.get("support_plane")
+    return truth, view, None if plane is None else np.asarray(plane, dtype=np.float64)
