@@ -84,6 +84,22 @@ def padded(
     return mid + cfg.scale * (segs - mid), cfg.scale * np.asarray(radii) + cfg.padding_m
 
 
+def _inputs(
+    depth_m: np.ndarray, camera: Camera, segments_world: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The depth image checked against the camera, and the capsule segments in the
+    camera (optical) frame: what both versions of the mask start from."""
+    z = np.asarray(depth_m)
+    if z.shape != (camera.height, camera.width):
+        raise ValueError(
+            f"depth_m: shape {z.shape} does not match the camera "
+            f"({camera.height}, {camera.width})"
+        )
+    w2c = camera.world2camera
+    segs = np.asarray(segments_world, dtype=np.float64)
+    return z, segs @ w2c[:3, :3].T + w2c[:3, 3]
+
+
 def self_filter_mask(
     depth_m: np.ndarray,
     camera: Camera,
@@ -101,14 +117,7 @@ def self_filter_mask(
     from ._mask_kernel import robot_mask_kernel
     from .render import windows_of
 
-    z = np.asarray(depth_m)
-    if z.shape != (camera.height, camera.width):
-        raise ValueError(
-            f"depth_m: shape {z.shape} does not match the camera "
-            f"({camera.height}, {camera.width})"
-        )
-    w2c = camera.world2camera
-    seg_cam = np.asarray(segments_world, dtype=np.float64) @ w2c[:3, :3].T + w2c[:3, 3]
+    z, seg_cam = _inputs(depth_m, camera, segments_world)
     ps, pr = padded(seg_cam, radii, cfg)
     core_r = cfg.scale * np.asarray(radii, dtype=np.float64)
     out = np.zeros(z.shape, dtype=bool)
@@ -132,15 +141,7 @@ def self_filter_mask_reference(
     segments_world : (k, 2, 3) capsule segment ends, metres, world frame.
     radii : (k,) capsule radii, metres (before scale and padding).
     """
-    z = np.asarray(depth_m)
-    if z.shape != (camera.height, camera.width):
-        raise ValueError(
-            f"depth_m: shape {z.shape} does not match the camera "
-            f"({camera.height}, {camera.width})"
-        )
-    w2c = camera.world2camera
-    segs = np.asarray(segments_world, dtype=np.float64)
-    seg_cam = segs @ w2c[:3, :3].T + w2c[:3, 3]
+    z, seg_cam = _inputs(depth_m, camera, segments_world)
     ps, pr = padded(seg_cam, radii, cfg)
     removed = np.zeros(z.shape, dtype=bool)
     outer = cast_capsules(camera, ps, pr)
