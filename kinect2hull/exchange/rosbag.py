@@ -437,6 +437,7 @@ def _frame(n, msg, msgtype, idx, infos, sel, where, colour):
 def write_frame_folder(frame: BagFrame, folder: str | Path) -> list[Path]:
     """Write `frame` as a frame folder: depth.pgm (uint16), color.ppm, camera.json."""
     from .atomic import write_bytes_atomic, write_json_atomic
+    from .camera_json import camera_to_dict
 
     folder = Path(folder)
     h, w = frame.depth_raw.shape
@@ -455,22 +456,10 @@ def write_frame_folder(frame: BagFrame, folder: str | Path) -> list[Path]:
             )
         )
     cam = frame.camera
-    out.append(
-        write_json_atomic(
-            folder / "camera.json",
-            {
-                "width": cam.width,
-                "height": cam.height,
-                "fx": cam.fx,
-                "fy": cam.fy,
-                "cx": cam.cx,
-                "cy": cam.cy,
-                "depth_scale": cam.depth_scale,
-                "depth_trunc_m": cam.depth_trunc_m,
-                "camera_to_world": np.asarray(cam.camera2world).tolist(),
-            },
-        )  # fmt: skip
-    )
+    doc = camera_to_dict(cam)
+    # every bit of the TF-derived pose (camera_to_dict rounds it to 12 decimals)
+    doc["camera_to_world"] = np.asarray(cam.camera2world).tolist()
+    out.append(write_json_atomic(folder / "camera.json", doc))
     return out
 
 
