@@ -18,6 +18,7 @@ from kinect2hull.errors import ConfigError
 from kinect2hull.live.incremental import IncrementalConfig
 from kinect2hull.live.pipeline import LiveConfig, run_inline
 from kinect2hull.live.plane import PlaneState, PlaneTrackConfig, track_plane
+from kinect2hull.live.rigid import RigidConfig
 from kinect2hull.live.scene import LiveScene, LiveSceneConfig
 from kinect2hull.live.sources import CameraSource, RecordedSource, SyntheticSource
 
@@ -52,19 +53,26 @@ def test_incremental_equals_full_recomputation_on_static_frames(static_scene):
     assert all(r.counts["segmented"] == 2 for r in full)
 
 
-def test_noise_alone_does_not_resegment_and_motion_does():
+@pytest.mark.parametrize("rigid", [False, True])
+def test_noise_alone_does_not_resegment_and_motion_does(rigid):
     scene = LiveScene(LiveSceneConfig(start_s=0.0, speed_m_s=0.05,
                                       displacement_m=(0.0, -0.08, 0.0)))  # fmt: skip
     # 0.05 m/s at 5 frames/s: 1 cm per frame, beyond the 4 mm shift threshold
     src = SyntheticSource(scene, fps=5, duration_s=1.0, rate=0, seed=4)
-    res, _ = _run(src, LiveConfig())
+    icfg = IncrementalConfig(rigid=RigidConfig(enabled=rigid))
+    res, _ = _run(src, LiveConfig(incremental=icfg))
     moving_ids = {h.id for h in res[0].hulls if h.object == 1}
     box_ids = {h.id for h in res[0].hulls if h.object == 0}
     assert box_ids and moving_ids
     for r in res[1:]:
         assert r.counts["reused"] >= 1  # the box: noise alone never re-segments it
-        assert r.counts["segmented"] == 1  # the bottle moved 1 cm since its key frame
+        # the bottle moved 1 cm since its key frame: tracked (a pure translation), or
+        # re-segmented without rigid tracking
+        assert r.counts["tracked" if rigid else "segmented"] == 1
+        assert r.counts["segmented" if rigid else "tracked"] == 0
         assert box_ids <= {h.id for h in r.hulls}  # ids stay (tracked)
+        if rigid:
+            assert moving_ids == {h.id for h in r.hulls if h.object == 1}
     # the published bottle hull follows the bottle
     y0 = np.mean([h.centroid[1] for h in res[0].hulls if h.object == 1])
     y1 = np.mean([h.centroid[1] for h in res[-1].hulls if h.object == 1])

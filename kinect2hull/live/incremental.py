@@ -6,7 +6,11 @@ IoU, one-to-one by Hungarian assignment), so a tracked object keeps its id
 points its hulls were built from (its key frame, not the previous frame, so slow
 motion accumulates until it counts), its centroid moved at most `max_shift_m`, its
 bounds at most `max_bounds_m`, and its occupied 1 cm voxels overlap (Jaccard) at
-least `min_jaccard`; then its hulls are reused. Otherwise it is re-segmented on its
+least `min_jaccard`; then its hulls are reused. A changed object is first tracked
+(`live.rigid`): when a small rigid motion of its key-frame points explains its current
+points within the noise band, its key-frame hulls moved by that motion are published
+and the comparison above restarts from this frame (counted as `tracked`). Otherwise,
+or after `rigid.max_tracked_frames` tracked frames, it is re-segmented on its
 own, with its own seeded generator (seed, track id), so the hulls of an object do not
 depend on which other objects were re-segmented in the same frame: on static frames
 the incremental result equals a full recomputation exactly.
@@ -19,7 +23,7 @@ robot, otherwise it is dropped.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -27,6 +31,7 @@ from scipy.optimize import linear_sum_assignment
 from ..hulls import Hull
 from ..segment import ObjectCloud, SegmentConfig, decompose_objects_labeled
 from ..tracking import TrackConfig, box_iou
+from .rigid import KeyCloud, RigidConfig, key_cloud, register
 
 
 @dataclass(frozen=True)
@@ -47,13 +52,17 @@ class IncrementalConfig:
     """Frames a robot-occluded, unseen track stays published (3 s at 30 Hz)."""
     track: TrackConfig = field(default_factory=TrackConfig)
     """Object matching (IoU threshold)."""
+    rigid: RigidConfig = field(default_factory=RigidConfig)
+    """Rigid tracking of changed objects (`live.rigid`)."""
     full: bool = False
     """Re-segment every object on every frame (the reference for tests)."""
 
 
 @dataclass
 class Track:
-    """One tracked object: its key-frame points summary and its hulls."""
+    """One tracked object: the points summary its published hulls stand for (the key
+    frame, or the last frame it was tracked in), its hulls, and for rigid tracking the
+    key frame's points and hulls and the motion key -> published."""
 
     id: int
     bounds: np.ndarray
@@ -63,6 +72,11 @@ class Track:
     hulls: list[Hull]
     unseen: int = 0
     segmented: int = 1
+    key: KeyCloud | None = None
+    key_hulls: list[Hull] = field(default_factory=list)
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    tracked: int = 0
+    """Frames tracked since the key frame."""
 
 
 @dataclass
@@ -129,8 +143,11 @@ def update(
                 match[int(r)] = int(c)
     flat_mask = None if robot_mask is None else robot_mask.reshape(-1)
     new_tracks: list[Track] = []
-    counts = {"objects": len(objects), "reused": 0, "segmented": 0, "occluded_kept": 0,
-              "new": 0, "dropped_tracks": 0, "skipped": []}  # fmt: skip
+    counts = {"objects": len(objects), "reused": 0, "tracked": 0, "segmented": 0,
+              "track_failed": 0, "occluded_kept": 0, "new": 0, "dropped_tracks": 0,
+              "skipped": []}  # fmt: skip
+    rcfg = icfg.rigid
+    center = np.asarray(camera.center_world, dtype=np.float64)
     next_id = state.next_id
     seen = set()
     for i, (pts, pix) in enumerate(objects):
@@ -154,6 +171,23 @@ def update(
                 t.unseen = 0
                 new_tracks.append(t)
                 continue
+            if (
+                rcfg.enabled
+                and not icfg.full
+                and t.key is not None
+                and t.tracked < rcfg.max_tracked_frames
+            ):
+                reg = register(t.key, pts, t.pose, rcfg)
+                if reg.ok:
+                    counts["tracked"] += 1
+                    moved = [h.transformed(reg.transform) for h in t.key_hulls]
+                    new_tracks.append(
+                        replace(t, bounds=bounds, centroid=cen, voxels=vox, pixels=pix,
+                                hulls=moved, unseen=0, pose=reg.transform,
+                                tracked=t.tracked + 1)
+                    )  # fmt: skip
+                    continue
+                counts["track_failed"] += 1
             tid = t.id
         else:
             tid = next_id
@@ -163,9 +197,10 @@ def update(
         hulls, skipped = _segment_one(obj, camera, depth_m, plane, scfg, seed)
         counts["segmented"] += 1
         counts["skipped"] += skipped
+        key = key_cloud(pts, center, camera.fx, rcfg) if rcfg.enabled else None
         new_tracks.append(
             Track(tid, bounds, cen, vox, pix, hulls, 0,
-                  (t.segmented + 1) if t is not None else 1)
+                  (t.segmented + 1) if t is not None else 1, key, hulls)
         )  # fmt: skip
     for j, t in enumerate(tracks):
         if j in seen:
