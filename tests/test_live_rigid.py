@@ -68,8 +68,12 @@ def test_tracked_hulls_of_a_pushed_object_match_its_resegmentation(frames):
     ref = _object_hulls(full.hulls, best)
     vt = np.vstack([h.vertices for h in tracked])
     vr = np.vstack([h.vertices for h in ref])
-    np.testing.assert_allclose(vt.min(0), vr.min(0), atol=0.01)
-    np.testing.assert_allclose(vt.max(0), vr.max(0), atol=0.01)
+    # the completed back side depends on the view (here up to 1.5 cm between the two
+    # frames' own segmentations); hulls left where they were would be 3.5 cm off
+    np.testing.assert_allclose(vt.min(0), vr.min(0), atol=0.02)
+    np.testing.assert_allclose(vt.max(0), vr.max(0), atol=0.02)
+    v0 = np.vstack([h.vertices for h in before])
+    assert np.max(np.abs(v0.max(0) - vr.max(0))) > 0.03  # (so the test can fail)
     vol_t, vol_r = sum(h.volume_m3 for h in tracked), sum(h.volume_m3 for h in ref)
     assert vol_t == pytest.approx(vol_r, rel=0.15)
 
