@@ -1,0 +1,429 @@
+"""Concave-but-thin structures: split convex pieces that bridge seen-free space.
+
+A convex piece of a slatted chair back, an open shelf or a door frame spans the gaps
+the camera looks through, and a completed part whose hidden volume is L-shaped (a
+chair back above a table, completed under the table top) has a hull reaching over the
+seen table top. Both put hull volume where the depth image shows nothing.
+
+After a part's hull is built, its *seen-free fraction* is measured: the share of
+`n_samples` uniform samples inside the hull (seeded, so deterministic) in front of the
+measured depth at their pixel by more than the noise band
+`tol_m + tol_sigma * sigma_z(z)` (the free-space test of `freespace.FreeSpace`, on the
+unfiltered depth image, so narrow gaps count as the benchmark counts them). While it
+exceeds `max_free_fraction` (and the piece's free volume is not negligible) the part's
+points are split in two by a plane:
+
+- candidate normals: the support normal (up), the horizontal directions across and
+  along the view, and the principal axis of the part's points; candidate offsets: the
+  widest gap in the points' projection (a slat gap) and the median;
+- each candidate is scored without completing anything: the parent hull's seen-free
+  samples that still lie inside the hull of either side (each side: its visible points
+  and the parent hull's vertices on its side of the plane) are the free volume the cut
+  leaves; the candidate leaving the least wins;
+- the two sides are completed and hulled again (`build`, the caller's own hull
+  builder), and the split is kept only when the children's seen-free volume is at most
+  `1 - min_gain` of the parent's; pieces recurse until small enough, below
+  `min_points`, or at `max_pieces` per part.
+
+Every visible point stays in exactly one piece and each piece's hull is built from
+its own points, so coverage is unchanged. Parts are relabelled afterwards in the
+caller's order (centroid height, then size).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .errors import ConfigError, DataError
+from .freespace import FreeSpace
+from .hulls import Hull
+from .lineofsight import kinect_sigma_z_m
+
+
+@dataclass(frozen=True)
+class ThinSplitParams:
+    """When and how far pieces are split (lengths in metres, volumes in m^3)."""
+
+    max_free_fraction: float = 0.04
+    """A piece whose hull is more than this share seen-free is split..."""
+    object_free_fraction: float = 0.03
+    """...while its object's hulls together are more than this share seen-free
+    (largest seen-free volume first), so a piece of an object that is fine as a whole
+    costs nothing."""
+    min_free_volume_m3: float = 2e-4
+    """...unless its seen-free volume is below this (0.2 l, a 6 cm cube: small clutter
+    whose few seen-free cm^3 are mostly noise and silhouette rounding)."""
+    min_points: int = 30
+    """No piece is made with fewer visible points."""
+    max_pieces: int = 8
+    """Most pieces one part becomes."""
+    n_samples: int = 1200
+    """Monte-Carlo samples per hull for the seen-free fraction."""
+    min_gain: float = 0.2
+    """A split must remove at least this share of the parent's seen-free volume."""
+    min_predicted_gain: float = 0.35
+    """...and its cut, scored before any completion, at least this share of the
+    parent's seen-free samples (else the two completions are not even tried)."""
+    score_points: int = 300
+    """Visible points (plus their hull vertices) used to score a cut."""
+    cover_raw: bool = True
+    """Grow each hull over its own raw points outside it (`cover_points`)."""
+
+    def __post_init__(self) -> None:
+        for name in ("max_free_fraction", "object_free_fraction"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ConfigError(f"thin split {name}: must be in [0, 1)")
+        if not (0.0 < self.min_gain < 1.0 and 0.0 < self.min_predicted_gain < 1.0):
+            raise ConfigError(
+                "thin split min_gain, min_predicted_gain: must be in (0, 1)"
+            )
+        for name in ("min_points", "max_pieces", "n_samples", "score_points"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ConfigError(
+                    f"thin split {name}: must be a positive integer, got {v!r}"
+                )
+        if self.min_free_volume_m3 < 0:
+            raise ConfigError("thin split min_free_volume_m3: must be >= 0")
+
+
+def seen_free(space: FreeSpace, x: np.ndarray) -> np.ndarray:
+    """(n,) bool: world points in front of the measured (unfiltered) depth at their
+    pixel by more than the noise band: space the camera saw to be empty."""
+    depth = space.raw if space.raw is not None else space.depth
+    cam = space.camera
+    r = cam.camera2world[:3, :3]
+    xc = (np.asarray(x, dtype=np.float64).reshape(-1, 3) - cam.camera2world[:3, 3]) @ r
+    z = xc[:, 2]
+    h, w = depth.shape
+    zs = np.maximum(z, 1e-6)
+    u = np.rint(cam.fx * xc[:, 0] / zs + cam.cx)
+    v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy)
+    ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    flat = (np.where(ok, v, 0.0) * w + np.where(ok, u, 0.0)).astype(np.int64)
+    d = depth.reshape(-1).take(flat).astype(np.float64)
+    band = space.tol_m + space.tol_sigma * kinect_sigma_z_m(z)
+    return ok & (d > 0) & (d > z + band)
+
+
+def sample_hull(hull: Hull, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n points uniform inside `hull`: tetrahedra from the centroid to each face,
+    picked by volume, then uniform inside the tetrahedron (no rejection, so a thin
+    hull costs what a round one does)."""
+    c = np.asarray(hull.centroid, dtype=np.float64)
+    tri = hull.vertices[hull.faces]  # (m, 3, 3)
+    a, b, d = tri[:, 0] - c, tri[:, 1] - c, tri[:, 2] - c
+    vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, d)))
+    tot = float(vol.sum())
+    if n <= 0 or tot <= 0.0 or not np.isfinite(tot):
+        return np.zeros((0, 3))
+    f = rng.choice(len(vol), size=n, p=vol / tot)
+    u = rng.random((n, 3))
+    # fold the unit cube onto the simplex (Rocchini & Cignoni 2000)
+    s, t, w = u[:, 0], u[:, 1], u[:, 2]
+    m = s + t > 1.0
+    s[m], t[m] = 1.0 - s[m], 1.0 - t[m]
+    m1 = t + w > 1.0
+    m2 = ~m1 & (s + t + w > 1.0)
+    t1, w1 = t.copy(), w.copy()
+    t[m1], w[m1] = 1.0 - w1[m1], 1.0 - s[m1] - t1[m1]
+    s2, w2 = s.copy(), w.copy()
+    s[m2], w[m2] = 1.0 - t[m2] - w2[m2], s2[m2] + t[m2] + w2[m2] - 1.0
+    return c + s[:, None] * a[f] + t[:, None] * b[f] + w[:, None] * d[f]
+
+
+def free_fraction(hull: Hull, space: FreeSpace, rng: np.random.Generator, n: int):
+    """(fraction, samples, free mask) of a hull's volume the camera saw empty."""
+    x = sample_hull(hull, n, rng)
+    if len(x) == 0:
+        return 0.0, x, np.zeros(0, dtype=bool)
+    f = seen_free(space, x)
+    return float(f.mean()), x, f
+
+
+def _halfspaces(pts: np.ndarray) -> np.ndarray | None:
+    """(m, 4) outward facet planes of the hull of `pts`, None when flat or too few."""
+    if len(pts) < 5:
+        return None
+    try:
+        return ConvexHull(pts).equations
+    except QhullError:
+        return None
+
+
+def _inside(eq: np.ndarray | None, x: np.ndarray) -> np.ndarray:
+    if eq is None:
+        return np.zeros(len(x), dtype=bool)
+    return np.all(x @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1)
+
+
+def _axes(pts: np.ndarray, up: np.ndarray, view: np.ndarray) -> list[np.ndarray]:
+    """Candidate cut normals: up, across and along the (horizontal) view, the points'
+    principal axis; without near-duplicates."""
+    flat = view - (view @ up) * up
+    cands = [up]
+    if np.linalg.norm(flat) > 1e-6:
+        flat = flat / np.linalg.norm(flat)
+        cands += [np.cross(up, flat), flat]
+    c = pts - pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
+    cands.append(vt[0])
+    out: list[np.ndarray] = []
+    for a in cands:
+        a = a / np.linalg.norm(a)
+        if all(abs(float(a @ b)) < 0.97 for b in out):
+            out.append(a)
+    return out
+
+
+def _offsets(s: np.ndarray, min_points: int) -> list[float]:
+    """Cut offsets along one axis: the widest gap between the points' projections (a
+    slat gap) and the median, each leaving at least `min_points` on either side."""
+    n = len(s)
+    if n < 2 * min_points + 1:
+        return []
+    ss = np.sort(s)
+    lo, hi = min_points - 1, n - min_points  # gaps between ss[i] and ss[i + 1]
+    i = int(np.argmax(np.diff(ss[lo : hi + 1])))
+    return [0.5 * (ss[lo + i] + ss[lo + i + 1]), float(ss[n // 2])]
+
+
+def _score_points(q: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """At most k of the points plus their hull vertices (the same hull)."""
+    if len(q) <= k:
+        return q
+    try:
+        hv = q[ConvexHull(q).vertices]
+    except QhullError:
+        hv = q[:0]
+    return np.vstack([q[np.sort(rng.choice(len(q), k, replace=False))], hv])
+
+
+def best_cut(
+    pts: np.ndarray,
+    vertices: np.ndarray,
+    free_samples: np.ndarray,
+    up: np.ndarray,
+    view: np.ndarray,
+    p: ThinSplitParams,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, float, int] | None:
+    """(normal, offset, free samples left) of the cut of a piece's visible points `pts`
+    leaving the fewest of the parent hull's seen-free samples `free_samples` inside
+    the two sides' hulls (each side: its points and the parent hull's `vertices` on its
+    side); None when no cut leaves both sides `min_points`."""
+    best = None
+    sub = _score_points(pts, p.score_points, rng)  # the sides: subsets of these
+    for a in _axes(pts, up, view):
+        s = sub @ a
+        sv = vertices @ a
+        for c in _offsets(pts @ a, p.min_points):
+            covered = np.zeros(len(free_samples), dtype=bool)
+            for side, vside in ((s <= c, sv <= c), (s > c, sv > c)):
+                eq = _halfspaces(np.vstack([sub[side], vertices[vside]]))
+                covered |= _inside(eq, free_samples)
+            left = int(np.count_nonzero(covered))
+            if best is None or left < best[2]:
+                best = (a, float(c), left)
+    return best
+
+
+Build = Callable[[np.ndarray, int], Hull]
+"""build(selection (n,) bool over the object's points, part index k) -> Hull."""
+
+
+def split_thin_parts(
+    labels: np.ndarray,
+    hulls: list[Hull],
+    points: np.ndarray,
+    build: Build,
+    space: FreeSpace,
+    up: np.ndarray,
+    seed: int,
+    params: ThinSplitParams = ThinSplitParams(),
+    order: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> tuple[np.ndarray, list[Hull]]:
+    """Split one object's pieces whose hulls bridge seen-free space (module docstring).
+
+    labels : (n,) part index k of each of the object's points (-1: in no hull).
+    hulls : the object's hulls, `meta["part"]` = k, ids "obj{o}-p{k}".
+    points : (n, 3) world positions the hulls are built from (for the cuts).
+    build : the caller's hull builder for a selection of the object's points.
+    space : the frame's seen-free space. up : (3,) unit support normal (world z).
+    seed : seeds the Monte-Carlo samples (deterministic per object).
+    order : maps raw labels to the caller's ordered part indices (identity if None).
+    Returns (labels, hulls): relabelled when a piece was split, hulls renamed to match
+    (meta "thin_split": pieces the part became, "thin_split_free": the part's seen-free
+    fraction before).
+    """
+    rng = np.random.default_rng(seed)
+    pts_all = np.asarray(points, dtype=np.float64)
+    eye = space.camera.camera2world[:3, 3]
+    raw = np.asarray(labels, dtype=np.int64).copy()
+    # one entry per piece: [part k, selection, hull, fraction, samples, free, open]
+    pieces = []
+    for h in hulls:
+        k = int(h.meta["part"])
+        frac, x, f = free_fraction(h, space, rng, params.n_samples)
+        pieces.append([k, raw == k, h, frac, x, f, _needs_split(frac, h, params)])
+    before = {pc[0]: pc[3] for pc in pieces}
+    count = {pc[0]: 1 for pc in pieces}
+    while True:
+        vol = sum(pc[2].volume_m3 for pc in pieces)
+        free_vol = sum(pc[3] * pc[2].volume_m3 for pc in pieces)
+        cand = [i for i, pc in enumerate(pieces) if pc[6]]
+        if not cand or free_vol <= params.object_free_fraction * vol:
+            break  # the object as a whole is free enough: its pieces stay
+        i = max(cand, key=lambda i: pieces[i][3] * pieces[i][2].volume_m3)
+        k, sel, h, frac, x, f, _ = pieces[i]
+        kids = None
+        if count[k] < params.max_pieces:
+            kids = _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up,
+                               params, rng, k)  # fmt: skip
+        if kids is None:
+            pieces[i][6] = False
+            continue
+        count[k] += 1
+        pieces[i : i + 1] = [
+            [k, m, hh, fr, xx, ff, _needs_split(fr, hh, params)]
+            for m, hh, fr, xx, ff in kids
+        ]
+    changed = any(c > 1 for c in count.values())
+    next_label = int(raw.max()) + 1 if len(raw) else 0
+    leaves: dict[int, Hull] = {}
+    seen: set[int] = set()
+    for k, sel, h, *_ in pieces:
+        if count[k] == 1:
+            leaves[k] = h
+            continue
+        lab = k if k not in seen else next_label
+        next_label += k in seen
+        seen.add(k)
+        raw[sel] = lab
+        leaves[lab] = dataclasses.replace(
+            h,
+            meta={
+                **h.meta,
+                "thin_split": count[k],
+                "thin_split_free": round(before[k], 4),
+            },
+        )
+    if not changed:
+        return labels, hulls
+    lab = order(raw) if order is not None else raw
+    out = []
+    for r in sorted(leaves, key=lambda r: int(lab[np.argmax(raw == r)])):
+        k = int(lab[np.argmax(raw == r)])
+        h = leaves[r]
+        out.append(
+            dataclasses.replace(h, id=f"obj{h.object}-p{k}", meta={**h.meta, "part": k})
+        )
+    return lab, out
+
+
+def split_object(
+    obj_index: int,
+    points_world: np.ndarray,
+    labels: np.ndarray,
+    hulls: list[Hull],
+    hull_points: np.ndarray,
+    build: Build,
+    space: FreeSpace,
+    support_plane: np.ndarray | None,
+    params: ThinSplitParams = ThinSplitParams(),
+) -> tuple[np.ndarray, list[Hull]]:
+    """`split_thin_parts` for one object of `segment.decompose_objects_labeled`: cuts
+    on `hull_points` (the positions its hulls are built from), parts ordered as the
+    segment stage orders them (by the heights of `points_world`), seeded by the
+    object index."""
+    from .segment import order_parts  # the caller's order (segment imports us lazily)
+
+    up = (
+        np.array([0.0, 0.0, 1.0])
+        if support_plane is None
+        else np.asarray(support_plane[:3], dtype=np.float64)
+    )
+    lab, out = split_thin_parts(
+        labels,
+        hulls,
+        hull_points,
+        build,
+        space,
+        up / np.linalg.norm(up),
+        seed=int(obj_index),
+        params=params,
+        order=lambda raw: order_parts(points_world, raw, support_plane),
+    )
+    if params.cover_raw:
+        out = cover_points(lab, out, points_world)
+    return lab, out
+
+
+def cover_points(labels: np.ndarray, hulls: list[Hull], points: np.ndarray) -> list[Hull]:
+    """Hulls grown to contain their own raw points.
+
+    Hulls are built from range-denoised positions (`pieces.denoise`), so a raw point
+    whose range noise put it in front of its neighbours' mean lies outside its hull by
+    up to its noise excursion (1-6 mm; 0.5-1.5 % of the points). Each hull is rebuilt
+    from its vertices plus exactly those raw points (the rest of the hull stays as
+    it was, not the raw hull of all points), so every labelled point is inside.
+    The grown points get no margin (`margin_m` applied to the other vertices stays).
+    """
+    from .hullops import bounded_hull
+
+    out = []
+    for h in hulls:
+        p = points[labels == int(h.meta["part"])]
+        miss = p[~h.contains(p)]
+        if len(miss) == 0:
+            out.append(h)
+            continue
+        out.append(
+            bounded_hull(
+                np.vstack([h.vertices, miss]),
+                h.id,
+                h.object,
+                margin_m=0.0,
+                max_vertices=int(h.meta.get("max_vertices", 64)),
+                n_points=h.n_points,
+                meta={**h.meta, "raw_points_added": int(len(miss))},
+            )
+        )
+    return out
+
+
+def _needs_split(frac: float, h: Hull, p: ThinSplitParams) -> bool:
+    return frac > p.max_free_fraction and frac * h.volume_m3 > p.min_free_volume_m3
+
+
+def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k):
+    """The two children of one piece (each (sel, hull, fraction, samples, free)), or
+    None when no cut gives both sides enough points or the split gains too little."""
+    pts = pts_all[sel]
+    view = pts.mean(axis=0) - eye
+    view = view / max(float(np.linalg.norm(view)), 1e-12)
+    cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
+    parent_free = frac * h.volume_m3
+    if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
+        return None
+    a, c, _ = cut
+    idx = np.flatnonzero(sel)
+    side = pts @ a <= c
+    kids = []
+    for s in (side, ~side):
+        m = np.zeros(len(sel), dtype=bool)
+        m[idx[s]] = True
+        try:
+            hh = build(m, k)
+        except DataError:
+            return None
+        fr, xx, ff = free_fraction(hh, space, rng, p.n_samples)
+        kids.append((m, hh, fr, xx, ff))
+    if sum(kd[2] * kd[1].volume_m3 for kd in kids) > (1.0 - p.min_gain) * parent_free:
+        return None
+    return kids
