@@ -35,6 +35,7 @@ from .selffilter import SelfFilterConfig
 log = logging.getLogger("kinect2hull")
 
 PLANE_GRID_STRIDE = 4  # plane tracking samples every 4th pixel: ~19k points at VGA
+CROP_MAX_SHARE = 0.8  # the object filter runs on the objects' window below this share
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,12 @@ class LiveConfig:
     """Frames waiting between stages; more are dropped (and counted)."""
     keep_truth: bool = False
     """Carry synthetic ground truth (hit ids) through the stages (benchmarks)."""
+    compiled_front: bool = True
+    """Depth to metres, range clip and flying pixels by the compiled kernel (the same
+    result as the numpy filters, `live._front_kernel`)."""
+    crop: bool = True
+    """Run the object filter on the image window around the object candidates only
+    (same result as on the full image, less work)."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +115,51 @@ def _plane_rays(cam, rays: np.ndarray, plane: np.ndarray) -> np.ndarray:
     return nr
 
 
+_FC_CACHE: dict[int, tuple] = {}
+
+
+def _object_filter_config(fcfg: FilterConfig) -> FilterConfig:
+    """The batch filter chain without the steps stage 1 already ran (flying pixels,
+    support plane), built once per config (building one validates every field)."""
+    hit = _FC_CACHE.get(id(fcfg))
+    if hit is None or hit[0] is not fcfg:
+        if len(_FC_CACHE) > 4:
+            _FC_CACHE.clear()
+        hit = (fcfg, replace(fcfg, flying_pixels=False, support_plane=False))
+        _FC_CACHE[id(fcfg)] = hit
+    return hit[1]
+
+
+def _cropped_cloud(pts, pix, flat, cam, fc: FilterConfig):
+    """The object candidates as an organised Cloud on the image window around them
+    (a camera with the principal point shifted), or None when the window is most of
+    the image. The window's origin is on the filter's decimation grid and it has a
+    margin of the neighbourhood windows, so the grid nodes, their neighbourhoods and
+    hence the filter's result are those of the full image (tests/test_live_speed.py);
+    the filter just does not walk the empty rest of the image. Pixel indices in the
+    returned cloud are the window's; the caller indexes `pts`/`pix` by position."""
+    from ..camera import Camera
+    from ..ingest import Cloud
+
+    h, w = cam.height, cam.width
+    s = max(int(fc.grid_stride), 1)
+    pad = s * (int(fc.window_px) + 2)
+    v, u = np.divmod(pix, w)
+    v0 = max((int(v.min()) - pad) // s * s, 0)
+    u0 = max((int(u.min()) - pad) // s * s, 0)
+    v1 = min(int(v.max()) + pad + 1, h)
+    u1 = min(int(u.max()) + pad + 1, w)
+    hh, ww = v1 - v0, u1 - u0
+    if hh * ww > CROP_MAX_SHARE * h * w:
+        return None
+    sub = Camera(ww, hh, cam.fx, cam.fy, cam.cx - u0, cam.cy - v0, cam.depth_scale,
+                 cam.depth_trunc_m, cam.camera2world)  # fmt: skip
+    lpix = (v - v0) * ww + (u - u0)
+    zo = np.zeros(hh * ww)
+    zo[lpix] = flat[pix]
+    return Cloud(pts, lpix.astype(np.int64), None, zo.reshape(hh, ww), sub)
+
+
 def prepare(
     frame, robot, state: PrepareState, cfg: LiveConfig
 ) -> tuple[Prepared, PrepareState]:
@@ -120,9 +172,16 @@ def prepare(
     tm: dict[str, float] = {}
     cam = frame.camera
     fcfg = cfg.filter
-    z = depth_to_m(frame.depth_raw, cam)
-    good = range_mask(z, fcfg.min_depth_m, fcfg.max_depth_m)
-    if fcfg.flying_pixels:
+    if cfg.compiled_front and fcfg.flying_dilate_px == 0:
+        from ._front_kernel import front_mask
+
+        if np.shape(frame.depth_raw) != (cam.height, cam.width):
+            depth_to_m(frame.depth_raw, cam)  # raises the size error
+        z, good = front_mask(frame.depth_raw, cam, fcfg)
+    else:
+        z = depth_to_m(frame.depth_raw, cam)
+        good = range_mask(z, fcfg.min_depth_m, fcfg.max_depth_m)
+    if fcfg.flying_pixels and not (cfg.compiled_front and fcfg.flying_dilate_px == 0):
         good &= ~flying_pixel_mask(
             np.where(good, z, 0.0),
             cam.fx,
@@ -179,10 +238,12 @@ def prepare(
     tm["plane_ms"] = 1e3 * (t3 - t2)
     objects: list[tuple[np.ndarray, np.ndarray]] = []
     if len(pix):
-        zo = np.zeros(h * w)
-        zo[pix] = flat[pix]
-        cloud = Cloud(pts, pix.astype(np.int64), None, zo.reshape(h, w), cam)
-        fc = replace(fcfg, flying_pixels=False, support_plane=False)
+        fc = _object_filter_config(fcfg)
+        cloud = _cropped_cloud(pts, pix, flat, cam, fc) if cfg.crop else None
+        if cloud is None:
+            zo = np.zeros(h * w)
+            zo[pix] = flat[pix]
+            cloud = Cloud(pts, pix.astype(np.int64), None, zo.reshape(h, w), cam)
         try:
             res = filter_cloud(cloud, fc, np.random.default_rng([cfg.seed, frame.seq]))
             objects = [(pts[o], pix[o].astype(np.int64)) for o in res.objects]
