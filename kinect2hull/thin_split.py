@@ -71,6 +71,12 @@ class ThinSplitParams:
     parent's seen-free samples (else the two completions are not even tried)."""
     score_points: int = 300
     """Visible points (plus their hull vertices) used to score a cut."""
+    gap_partition: bool = False
+    """When no plane cut of a piece helps, try the bottom-up partition at the gaps of
+    its visible surface (`thin_gaps`: combs, slatted backs) once. Off by default: on
+    the real frames it gained nothing (NYU dining 0.041 -> 0.041) at 2-4x the CPU of
+    the plane cuts; on a rendered comb of slats 0.28 -> 0.22 (the completion of each
+    slat alone is already ~20 % seen-free there)."""
     cover_raw: bool = True
     """Grow each hull over its own raw points outside it (`cover_points`)."""
 
@@ -265,12 +271,12 @@ def split_thin_parts(
     pts_all = np.asarray(points, dtype=np.float64)
     eye = space.camera.camera2world[:3, 3]
     raw = np.asarray(labels, dtype=np.int64).copy()
-    # one entry per piece: [part k, selection, hull, fraction, samples, free, open]
+    # per piece: [part k, selection, hull, fraction, samples, free, open, gaps next]
     pieces = []
     for h in hulls:
         k = int(h.meta["part"])
         frac, x, f = free_fraction(h, space, rng, params.n_samples)
-        pieces.append([k, raw == k, h, frac, x, f, _needs_split(frac, h, params)])
+        pieces.append([k, raw == k, h, frac, x, f, _needs_split(frac, h, params), False])
     before = {pc[0]: pc[3] for pc in pieces}
     count = {pc[0]: 1 for pc in pieces}
     while True:
@@ -280,17 +286,20 @@ def split_thin_parts(
         if not cand or free_vol <= params.object_free_fraction * vol:
             break  # the object as a whole is free enough: its pieces stay
         i = max(cand, key=lambda i: pieces[i][3] * pieces[i][2].volume_m3)
-        k, sel, h, frac, x, f, _ = pieces[i]
+        k, sel, h, frac, x, f, _, gaps = pieces[i]
         kids = None
         if count[k] < params.max_pieces:
             kids = _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up,
-                               params, rng, k)  # fmt: skip
+                               params, rng, k, gaps)  # fmt: skip
         if kids is None:
-            pieces[i][6] = False
+            if gaps or not params.gap_partition:
+                pieces[i][6] = False
+            else:  # no plane cut helps: the gap partition once
+                pieces[i][7] = True
             continue
-        count[k] += 1
+        count[k] += len(kids) - 1
         pieces[i : i + 1] = [
-            [k, m, hh, fr, xx, ff, _needs_split(fr, hh, params)]
+            [k, m, hh, fr, xx, ff, _needs_split(fr, hh, params), False]
             for m, hh, fr, xx, ff in kids
         ]
     changed = any(c > 1 for c in count.values())
@@ -401,21 +410,30 @@ def _needs_split(frac: float, h: Hull, p: ThinSplitParams) -> bool:
     return frac > p.max_free_fraction and frac * h.volume_m3 > p.min_free_volume_m3
 
 
-def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k):
-    """The two children of one piece (each (sel, hull, fraction, samples, free)), or
-    None when no cut gives both sides enough points or the split gains too little."""
+def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, gaps):
+    """The children of one piece (each (sel, hull, fraction, samples, free)), or None
+    when no partition gives pieces of enough points or the split gains too little.
+    With `gaps`, the bottom-up gap partition (`thin_gaps`) instead of a plane cut."""
     pts = pts_all[sel]
-    view = pts.mean(axis=0) - eye
-    view = view / max(float(np.linalg.norm(view)), 1e-12)
-    cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
-    parent_free = frac * h.volume_m3
-    if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
-        return None
-    a, c, _ = cut
     idx = np.flatnonzero(sel)
-    side = pts @ a <= c
+    parent_free = frac * h.volume_m3
+    if gaps:
+        from .thin_gaps import gap_partition
+
+        lab = gap_partition(pts, space, rng, p.max_free_fraction, p.min_points)
+        if lab is None or int(lab.max()) + 1 > p.max_pieces:
+            return None
+        parts = [lab == i for i in range(int(lab.max()) + 1)]
+    else:
+        view = pts.mean(axis=0) - eye
+        view = view / max(float(np.linalg.norm(view)), 1e-12)
+        cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
+        if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
+            return None
+        side = pts @ cut[0] <= cut[1]
+        parts = [side, ~side]
     kids = []
-    for s in (side, ~side):
+    for s in parts:
         m = np.zeros(len(sel), dtype=bool)
         m[idx[s]] = True
         try:
