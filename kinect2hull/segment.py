@@ -132,6 +132,9 @@ class SegmentConfig:
     occluded_extent_factor: float = 2.0
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner)."""
+    thin_split: bool = True
+    """With a depth image, pieces whose hulls are more than 4 % seen-free (slatted
+    backs, shelves, L-shaped completions) are split further (`thin_split.py`)."""
 
     def __post_init__(self) -> None:
         from .validate import check_fields
@@ -378,6 +381,7 @@ def decompose_objects_labeled(
             raw = cap_parts(res, config.max_parts)
         lab = order_parts(obj.points_world, raw, plane)
         hull_pts = denoise(obj.points_world, config.denoise_k, camera.center_world)
+        first = len(hulls)
         for k in range(int(lab.max()) + 1):
             sel = lab == k
             r = int(raw[np.argmax(sel)])  # the raw label of part k
@@ -401,6 +405,19 @@ def decompose_objects_labeled(
                 skipped.append(f"object {obj.object} part {k}: {exc}")
                 continue
             hulls.append(h)
+        if space is not None and config.thin_split and len(hulls) > first:
+            from .thin_split import split_object  # pieces bridging seen-free space
+
+            def build(s, kk, obj=obj, hull_pts=hull_pts):
+                meta = {"convexity_rank": None}
+                return part_hull(
+                    obj, s, kk, camera, plane, config, meta, points=hull_pts, free=space
+                )
+
+            lab, hulls[first:] = split_object(
+                obj.object, obj.points_world, lab, hulls[first:], hull_pts, build,
+                space, plane, max_total=config.max_parts,
+            )  # fmt: skip
         labels[obj.object] = lab
     return Decomposition(hulls, labels, skipped)
 

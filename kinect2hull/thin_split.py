@@ -253,6 +253,7 @@ def split_thin_parts(
     seed: int,
     params: ThinSplitParams = ThinSplitParams(),
     order: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_total: int = -1,
 ) -> tuple[np.ndarray, list[Hull]]:
     """Split one object's pieces whose hulls bridge seen-free space (module docstring).
 
@@ -263,6 +264,7 @@ def split_thin_parts(
     space : the frame's seen-free space. up : (3,) unit support normal (world z).
     seed : seeds the Monte-Carlo samples (deterministic per object).
     order : maps raw labels to the caller's ordered part indices (identity if None).
+    max_total : most pieces of the object (-1: no cap; `SegmentConfig.max_parts`).
     Returns (labels, hulls): relabelled when a piece was split, hulls renamed to match
     (meta "thin_split": pieces the part became, "thin_split_free": the part's seen-free
     fraction before).
@@ -285,6 +287,8 @@ def split_thin_parts(
         cand = [i for i, pc in enumerate(pieces) if pc[6]]
         if not cand or free_vol <= params.object_free_fraction * vol:
             break  # the object as a whole is free enough: its pieces stay
+        if 0 < max_total <= len(pieces):
+            break  # the caller's cap on parts per object
         i = max(cand, key=lambda i: pieces[i][3] * pieces[i][2].volume_m3)
         k, sel, h, frac, x, f, _, gaps = pieces[i]
         kids = None
@@ -345,6 +349,7 @@ def split_object(
     space: FreeSpace,
     support_plane: np.ndarray | None,
     params: ThinSplitParams = ThinSplitParams(),
+    max_total: int = -1,
 ) -> tuple[np.ndarray, list[Hull]]:
     """`split_thin_parts` for one object of `segment.decompose_objects_labeled`: cuts
     on `hull_points` (the positions its hulls are built from), parts ordered as the
@@ -367,6 +372,7 @@ def split_object(
         seed=int(obj_index),
         params=params,
         order=lambda raw: order_parts(points_world, raw, support_plane),
+        max_total=max_total,
     )
     if params.cover_raw:
         out = cover_points(lab, out, points_world)
