@@ -148,8 +148,60 @@ class FreeSpace:
         Each segment is sampled every ~`step_m` (at most `max_steps` samples, the same
         count for all segments of the call) and ends at its last sample before the
         first seen-free one (its start when the first sample is free already; its end
-        when none is). One step of `step_m` is the resolution of the cut.
+        when none is). One step of `step_m` is the resolution of the cut. Compiled
+        (`_clip_kernel`, each path walked to its first blocked sample);
+        `clip_reference` is the same in numpy.
         """
+        from . import _clip_kernel as ck
+
+        a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+        if len(a) == 0:
+            return b.copy()
+        length = float(np.linalg.norm(b - a, axis=1).max())
+        n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
+        plain = owner_id is None or self.raw is None or self.owner is None
+        mode = ck.MODE_FREE if plain else (
+            ck.MODE_SWEEP if own_part is not None else ck.MODE_OWNER)  # fmt: skip
+        cam = self.camera
+        c2w = np.asarray(cam.camera2world, np.float64)
+
+        def flat(x, dtype):  # contiguous 1-D views for the kernel (1 dummy if None)
+            if x is None:
+                return np.zeros(1, dtype)
+            return np.ascontiguousarray(x, dtype).reshape(-1)
+
+        keep = ck.clip_paths(
+            np.ascontiguousarray(a),
+            np.ascontiguousarray(b),
+            n,
+            np.ascontiguousarray(c2w[:3, :3]),
+            np.ascontiguousarray(c2w[:3, 3]),
+            np.array([cam.fx, cam.fy, cam.cx, cam.cy], np.float64),
+            np.array(self.depth.shape, np.int64),
+            flat(self.depth, np.float32),
+            flat(self.raw, np.float32),
+            flat(self.owner, np.int32),
+            flat(own_part, np.bool_),
+            -1 if owner_id is None else int(owner_id),
+            np.array([self.tol_m, self.tol_sigma], np.float64),
+            mode,
+            int(neutral_steps),
+        )
+        return a + keep[:, None] * (b - a)
+
+    def clip_reference(
+        self,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        step_m: float,
+        owner_id: int | None = None,
+        own_part: np.ndarray | None = None,
+        max_steps: int = 96,
+        neutral_steps: int = 3,
+    ) -> np.ndarray:
+        """`clip` in numpy, every sample of every path at once (the compiled kernel's
+        reference, tests/test_freespace.py)."""
         a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
         if len(a) == 0:

@@ -167,3 +167,34 @@ def test_hidden_bottom_reaches_the_support_only_when_hidden():
     dropped, info_drop = _carved(hidden, pts, plane)
     assert info_drop["completion_dropped_to_plane"] and dropped[:, 2].min() <= 0.0
     assert not info_seen["completion_dropped_to_plane"] and seen[:, 2].min() > 0.2
+
+
+def test_compiled_clip_equals_the_numpy_reference():
+    """The compiled path walk (early exit per path) ends every path where the numpy
+    version (all samples at once) does, in all three modes, on a random cluttered
+    frame: holes, an occluder, another object's surface, paths leaving the image."""
+    rng = np.random.default_rng(7)
+    depth = np.full((H, W), 2.0) + rng.normal(0, 0.002, (H, W))
+    depth[rng.random((H, W)) < 0.05] = 0.0  # isolated holes
+    depth[40:80, 60:100] = 1.2  # an object
+    depth[60:90, 50:75] = 0.9  # an occluder in front of part of it
+    owner = np.zeros((H, W), np.int32)
+    owner[40:80, 60:100] = 1
+    owner[60:90, 50:75] = 2
+    fs = _space(depth, owner=owner)
+    own = np.zeros(H * W, bool)
+    own[(owner == 1).reshape(-1)] = True
+    u, v = rng.uniform(-10, W + 10, 400), rng.uniform(-10, H + 10, 400)
+    z = rng.uniform(0.5, 2.5, 400)
+    a = np.array([_at(*p) for p in zip(u, v, z, strict=True)])
+    b = a + rng.normal(0, 0.15, a.shape)
+    moved = 0
+    for kw in ({}, {"owner_id": 0}, {"owner_id": 0, "own_part": own}):
+        got = fs.clip(a, b, 0.004, **kw)
+        ref = fs.clip_reference(a, b, 0.004, **kw)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+        moved += int(np.count_nonzero(np.linalg.norm(got - a, axis=1) > 0))
+        # paths that stop part-way are there too (not all-or-nothing)
+        frac = np.linalg.norm(got - a, axis=1) / np.linalg.norm(b - a, axis=1)
+        assert np.count_nonzero((frac > 0.01) & (frac < 0.99)) > 10
+    assert moved > 100
