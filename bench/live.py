@@ -167,6 +167,7 @@ def main() -> None:
             "frames_in": paced["frames_in"] + paced["dropped_late"],
             "published": paced["published"],
             "stage_median_ms": paced["stage_median_ms"],
+            "object_updates": paced["object_updates"],
             "arm_phantoms": paced["arm_phantoms"],
             "closed_loop_penetrations": cl["closed_loop_penetrations"],
             "closed_loop_arm_phantoms": cl["arm_phantoms"],

@@ -116,3 +116,71 @@ def test_kabsch_is_exact_on_noise_free_points():
     t = np.eye(4)
     t[:3, :3], t[:3, 3] = q, [0.1, -0.2, 0.3]
     np.testing.assert_allclose(kabsch(p, p @ q.T + t[:3, 3]), t, atol=1e-9)
+
+
+def test_provisional_hull_contains_the_object(frames):
+    """The provisional hull (points + their shadow down to the table) holds the true
+    object (mesh vertices above the table), so it is safe to publish meanwhile."""
+    from kinect2hull.live.refine import provisional_hulls
+
+    (p0, _), _ = frames
+    scene = LiveScene(LiveSceneConfig(start_s=0.0, speed_m_s=0.05, displacement_m=PUSH_M))
+    meshes = scene.object_meshes(0.0)
+    for pts, _ in p0.objects:
+        (h,) = provisional_hulls(pts, 0, p0.camera.center_world, p0.plane)
+        assert h.meta["completion"] == "provisional"
+        assert h.contains(pts, 1e-6).all()
+        # the object this cluster is: the mesh whose vertices are nearest
+        d = [np.linalg.norm(np.asarray(m.vertices).mean(0)[:2] - pts.mean(0)[:2])
+             for m in meshes]  # fmt: skip
+        v = np.asarray(meshes[int(np.argmin(d))].vertices)
+        v = v[v[:, 2] > 0.005]
+        assert np.mean(h.contains(v, 0.01)) >= 0.95
+
+
+def test_background_segmentation_lands_and_equals_the_direct_one(frames):
+    """With a Refiner, a new object is published at once with a provisional hull; the
+    full segmentation lands a few frames later and is what segmenting at once gives."""
+    import time
+
+    from kinect2hull.live.refine import Refiner
+
+    (p0, _), _ = frames
+    icfg = IncrementalConfig()
+    direct, _ = _update(IncrementalState(), p0, icfg)
+    ref = Refiner()
+    try:
+        fh, st = _update_r(IncrementalState(), p0, icfg, ref)
+        assert fh.counts["provisional"] == len(p0.objects) and fh.counts["segmented"] == 0
+        assert all(h.meta["completion"] == "provisional" for h in fh.hulls)
+        refined = 0
+        for _ in range(300):  # at most 30 s on a loaded machine
+            fh, st = _update_r(st, p0, icfg, ref)
+            refined += fh.counts["refined"]
+            if refined == len(p0.objects):
+                break
+            time.sleep(0.1)
+        assert refined == len(p0.objects) and ref.pending() == 0 and not ref.failed
+        assert [h.id for h in fh.hulls] == [h.id for h in direct.hulls]
+        for a, b in zip(fh.hulls, direct.hulls, strict=True):
+            np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-9)
+    finally:
+        ref.close()
+
+
+def _update_r(state, p, icfg, refiner):
+    cfg = LiveConfig()
+    return update(state, p.objects, p.camera, p.depth_m.astype(float), p.plane, None,
+                  cfg.segment, icfg, 0, refiner)  # fmt: skip
+
+
+def test_latest_frame_wins_and_every_drop_is_counted():
+    import queue
+
+    from kinect2hull.live.pipeline import _put_latest
+
+    q = queue.Queue(maxsize=1)
+    assert _put_latest(q, 1) == 0
+    assert _put_latest(q, 2) == 1  # frame 1 was waiting: dropped, 2 waits now
+    assert _put_latest(q, 3) == 1
+    assert q.get_nowait() == 3 and q.empty()

@@ -31,6 +31,7 @@ from scipy.optimize import linear_sum_assignment
 from ..hulls import Hull
 from ..segment import ObjectCloud, SegmentConfig, decompose_objects_labeled
 from ..tracking import TrackConfig, box_iou
+from .refine import provisional_hulls
 from .rigid import KeyCloud, RigidConfig, key_cloud, register
 
 
@@ -77,6 +78,12 @@ class Track:
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     tracked: int = 0
     """Frames tracked since the key frame."""
+    gen: int = 0
+    """Key frames so far (a refined result of an older one is ignored)."""
+    refining: bool = False
+    """A full segmentation of the key frame is on its way (live.refine)."""
+    rest: int = 0
+    """Frames unchanged since it was last tracked."""
 
 
 @dataclass
@@ -114,6 +121,29 @@ def _segment_one(
     return dec.hulls, dec.skipped
 
 
+def _hidden(t: Track, flat_mask, icfg: IncrementalConfig) -> bool:
+    return bool(
+        flat_mask is not None
+        and len(t.pixels)
+        and np.mean(flat_mask[t.pixels]) >= icfg.occluded_fraction
+    )
+
+
+def _apply_refined(tracks: list[Track], refiner, counts: dict) -> None:
+    """Full segmentations that came back replace the track's key hulls (moved by the
+    motion tracked since the job's key frame)."""
+    by_id = {t.id: t for t in tracks}
+    for tid, gen, hulls, skipped in refiner.poll():
+        t = by_id.get(tid)
+        if t is None or t.gen != gen:
+            continue  # the track is gone or was re-segmented again since
+        t.key_hulls = hulls
+        t.hulls = [h.transformed(t.pose) for h in hulls]
+        t.refining = False
+        counts["refined"] += 1
+        counts["skipped"] += skipped
+
+
 def update(
     state: IncrementalState,
     objects: list[tuple[np.ndarray, np.ndarray]],
@@ -124,10 +154,20 @@ def update(
     scfg: SegmentConfig,
     icfg: IncrementalConfig,
     seed: int,
+    refiner=None,
 ) -> tuple[FrameHulls, IncrementalState]:
     """One frame: match `objects` ((points_world (n, 3), pixel_index (n,)) each) to the
-    tracks, reuse or re-segment, return the hull set and the new state."""
+    tracks, reuse, track or re-segment, return the hull set and the new state.
+
+    refiner : a `live.refine.Refiner` to segment off the frame path (provisional hulls
+    meanwhile), or None to segment here and now (deterministic)."""
     tracks = state.tracks
+    counts = {"objects": len(objects), "reused": 0, "tracked": 0, "segmented": 0,
+              "provisional": 0, "refined": 0, "refreshed": 0, "track_failed": 0,
+              "occluded_kept": 0, "new": 0, "dropped_tracks": 0,
+              "skipped": []}  # fmt: skip
+    if refiner is not None:
+        _apply_refined(tracks, refiner, counts)
     summ = []
     for pts, _ in objects:
         summ.append(
@@ -143,74 +183,86 @@ def update(
                 match[int(r)] = int(c)
     flat_mask = None if robot_mask is None else robot_mask.reshape(-1)
     new_tracks: list[Track] = []
-    counts = {"objects": len(objects), "reused": 0, "tracked": 0, "segmented": 0,
-              "track_failed": 0, "occluded_kept": 0, "new": 0, "dropped_tracks": 0,
-              "skipped": []}  # fmt: skip
     rcfg = icfg.rigid
     center = np.asarray(camera.center_world, dtype=np.float64)
     next_id = state.next_id
     seen = set()
+
+    def segment_now(tid, pts, pix, prev: Track | None, keep_hulls=None) -> Track:
+        """A new key frame for the track from this frame's points: segmented here, or
+        submitted to the refiner with `keep_hulls` (or a provisional hull) published
+        meanwhile."""
+        obj = ObjectCloud(pts, pix, tid)
+        key = key_cloud(pts, center, camera.fx, rcfg) if rcfg.enabled else None
+        gen = prev.gen + 1 if prev is not None else 0
+        nseg = prev.segmented + 1 if prev is not None else 1
+        if refiner is None:
+            hulls, skipped = _segment_one(obj, camera, depth_m, plane, scfg, seed)
+            counts["segmented"] += 1
+            counts["skipped"] += skipped
+            refining = False
+        else:
+            hulls = keep_hulls
+            if hulls is None:
+                hulls = provisional_hulls(pts, tid, center, plane)
+                counts["provisional"] += 1
+            refiner.submit(tid, gen, obj, camera, depth_m, plane, scfg, seed)
+            refining = True
+        return Track(tid, *summ_of[tid], pix, hulls, 0, nseg, key, hulls,
+                     gen=gen, refining=refining)  # fmt: skip
+
+    summ_of: dict[int, tuple] = {}
     for i, (pts, pix) in enumerate(objects):
         bounds, cen, vox = summ[i]
         t = tracks[match[i]] if i in match else None
-        if t is not None:
-            seen.add(match[i])
-            occluded = (
-                flat_mask is not None
-                and len(t.pixels)
-                and np.mean(flat_mask[t.pixels]) >= icfg.occluded_fraction
-            )
-            same = (
-                not icfg.full
-                and float(np.linalg.norm(cen - t.centroid)) <= icfg.max_shift_m
-                and float(np.max(np.abs(bounds - t.bounds))) <= icfg.max_bounds_m
-                and _jaccard(vox, t.voxels) >= icfg.min_jaccard
-            )
-            if same or (occluded and not icfg.full):
-                counts["reused" if same else "occluded_kept"] += 1
-                t.unseen = 0
-                new_tracks.append(t)
-                continue
-            if (
-                rcfg.enabled
-                and not icfg.full
-                and t.key is not None
-                and t.tracked < rcfg.max_tracked_frames
-            ):
-                reg = register(t.key, pts, t.pose, rcfg)
-                if reg.ok:
-                    counts["tracked"] += 1
-                    moved = [h.transformed(reg.transform) for h in t.key_hulls]
-                    new_tracks.append(
-                        replace(t, bounds=bounds, centroid=cen, voxels=vox, pixels=pix,
-                                hulls=moved, unseen=0, pose=reg.transform,
-                                tracked=t.tracked + 1)
-                    )  # fmt: skip
-                    continue
-                counts["track_failed"] += 1
-            tid = t.id
-        else:
+        if t is None:
             tid = next_id
             next_id += 1
             counts["new"] += 1
-        obj = ObjectCloud(pts, pix, tid)
-        hulls, skipped = _segment_one(obj, camera, depth_m, plane, scfg, seed)
-        counts["segmented"] += 1
-        counts["skipped"] += skipped
-        key = key_cloud(pts, center, camera.fx, rcfg) if rcfg.enabled else None
-        new_tracks.append(
-            Track(tid, bounds, cen, vox, pix, hulls, 0,
-                  (t.segmented + 1) if t is not None else 1, key, hulls)
-        )  # fmt: skip
+            summ_of[tid] = (bounds, cen, vox)
+            new_tracks.append(segment_now(tid, pts, pix, None))
+            continue
+        seen.add(match[i])
+        summ_of[t.id] = (bounds, cen, vox)
+        occluded = _hidden(t, flat_mask, icfg)
+        same = (
+            not icfg.full
+            and float(np.linalg.norm(cen - t.centroid)) <= icfg.max_shift_m
+            and float(np.max(np.abs(bounds - t.bounds))) <= icfg.max_bounds_m
+            and _jaccard(vox, t.voxels) >= icfg.min_jaccard
+        )
+        if same and t.tracked and not t.refining and not occluded:
+            t.rest += 1
+            if t.rest >= rcfg.refresh_rest_frames:  # come to rest after a push
+                counts["refreshed"] += 1
+                new_tracks.append(segment_now(t.id, pts, pix, t, t.hulls))
+                continue
+        if same or (occluded and not icfg.full):
+            counts["reused" if same else "occluded_kept"] += 1
+            t.unseen = 0
+            new_tracks.append(t)
+            continue
+        if rcfg.enabled and not icfg.full and t.key is not None:
+            reg = register(t.key, pts, t.pose, rcfg)
+            if reg.ok:
+                counts["tracked"] += 1
+                moved = [h.transformed(reg.transform) for h in t.key_hulls]
+                tt = replace(t, bounds=bounds, centroid=cen, voxels=vox, pixels=pix,
+                             hulls=moved, unseen=0, pose=reg.transform,
+                             tracked=t.tracked + 1, rest=0)  # fmt: skip
+                if tt.tracked >= rcfg.max_tracked_frames and not tt.refining:
+                    counts["refreshed"] += 1
+                    tt = segment_now(t.id, pts, pix, tt, moved)
+                new_tracks.append(tt)
+                continue
+            counts["track_failed"] += 1
+        new_tracks.append(segment_now(t.id, pts, pix, t))
     for j, t in enumerate(tracks):
         if j in seen:
             continue
-        hidden = (
-            flat_mask is not None
-            and len(t.pixels)
-            and np.mean(flat_mask[t.pixels]) >= icfg.occluded_fraction
-        )
-        if hidden and t.unseen < icfg.keep_unseen_frames and not icfg.full:
+        if _hidden(t, flat_mask, icfg) and t.unseen < icfg.keep_unseen_frames and (
+            not icfg.full
+        ):
             t.unseen += 1
             counts["occluded_kept"] += 1
             new_tracks.append(t)

@@ -10,8 +10,9 @@ Stage 3 publish: done by the caller's `on_result` (ZeroMQ, recording, statistics
 `run_inline` runs the stages one after the other in this process; `run_processes`
 runs stage 1 and stage 2 in two spawned processes joined by bounded queues, and stage
 3 in the calling process, so that throughput, not one frame's latency, sets the rate.
-A frame that arrives while the next stage is still busy is dropped (live data: the
-newest frame matters) and counted; nothing is dropped silently.
+A frame that arrives while the next stage is still busy replaces the one waiting for
+it, which is dropped (live data: the newest frame matters) and counted; nothing is
+dropped silently.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ class LiveConfig:
     compiled_front: bool = True
     """Depth to metres, range clip and flying pixels by the compiled kernel (the same
     result as the numpy filters, `live._front_kernel`)."""
+    background_segmentation: bool = True
+    """Over processes, segment new and changed objects in a worker (provisional hulls
+    meanwhile, live.refine) instead of stalling the segment stage."""
     crop: bool = True
     """Run the object filter on the image window around the object candidates only
     (same result as on the full image, less work)."""
@@ -265,9 +269,10 @@ def prepare(
 
 
 def segment(
-    prep: Prepared, state: IncrementalState, cfg: LiveConfig
+    prep: Prepared, state: IncrementalState, cfg: LiveConfig, refiner=None
 ) -> tuple[LiveResult, IncrementalState]:
-    """Stage 2: incremental hulls for one prepared frame."""
+    """Stage 2: incremental hulls for one prepared frame (`refiner`: segment off the
+    frame path, see live.refine)."""
     t0 = time.perf_counter()
     fh, state = update(
         state,
@@ -279,10 +284,13 @@ def segment(
         cfg.segment,
         cfg.incremental,
         cfg.seed,
+        refiner,
     )
     tm = dict(prep.timings_ms)
     tm["segment_ms"] = 1e3 * (time.perf_counter() - t0)
     counts = {**prep.counts, **fh.counts, "hulls": len(fh.hulls)}
+    if refiner is not None:
+        counts["refine_pending"] = refiner.pending()
     res = LiveResult(
         prep.seq, prep.stamp_s, prep.wall_s, fh.hulls, prep.plane, prep.q, tm, counts,
         prep.truth,
@@ -350,6 +358,29 @@ def run_inline(
 _STOP = "stop"
 
 
+def _put_latest(q, item) -> int:
+    """Put `item` on the bounded queue `q`; when it is full the frame waiting there is
+    taken out and dropped (the newest frame wins: the segment stage never works more
+    than one frame behind). Returns the number of frames dropped (0, 1, or 2 when the
+    queue stays full)."""
+    try:
+        q.put_nowait(item)
+        return 0
+    except queue_mod.Full:
+        pass
+    dropped = 0
+    try:
+        q.get_nowait()  # the stale frame
+        dropped += 1
+    except queue_mod.Empty:  # taken by the segment stage meanwhile (or in transit)
+        pass
+    try:
+        q.put_nowait(item)
+    except queue_mod.Full:  # still full: this one is dropped too
+        dropped += 1
+    return dropped
+
+
 def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
     import os
 
@@ -367,10 +398,7 @@ def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
                 break
             n_in += 1
             prep, ps = prepare(frame, robot, ps, cfg)
-            try:
-                q_out.put_nowait(prep)
-            except queue_mod.Full:
-                dropped += 1
+            dropped += _put_latest(q_out, prep)
         late = int(getattr(source, "dropped_late", 0))
     except Exception as exc:  # reported to the parent as one line
         err, late = f"stage 1: {type(exc).__name__}: {exc}", 0
@@ -384,19 +412,31 @@ def _stage2(cfg, q_in, q_out, ready, report) -> None:
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     err = None
+    refiner = None
     try:
         warm_up(cfg)
+        if cfg.background_segmentation:
+            from .refine import Refiner
+
+            refiner = Refiner()
         ready.set()
         ss = IncrementalState()
         while True:
             item = q_in.get()
             if isinstance(item, str) and item == _STOP:
                 break
-            res, ss = segment(item, ss, cfg)
+            res, ss = segment(item, ss, cfg, refiner)
             q_out.put(res)
     except Exception as exc:
         err = f"stage 2: {type(exc).__name__}: {exc}"
         ready.set()
+    finally:
+        if refiner is not None:
+            refiner.close()
+            if refiner.failed:
+                err = (err + "; " if err else "") + "background segmentation: " + (
+                    "; ".join(refiner.failed[:3])
+                )
     report.put({"error": err})
     q_out.put(_STOP)
 
@@ -424,9 +464,9 @@ def run_processes(
         target=_stage1, args=(make_source, make_robot, cfg, q1, ready, stop, report),
         name="k2h-read-filter", daemon=True,
     )  # fmt: skip
-    p2 = ctx.Process(
+    p2 = ctx.Process(  # not a daemon: it runs the background segmentation worker
         target=_stage2, args=(cfg, q1, q2, ready, report), name="k2h-segment",
-        daemon=True,
+        daemon=not cfg.background_segmentation,
     )  # fmt: skip
     stats = RunStats()
     p2.start()

@@ -3,10 +3,11 @@
 `stream.k2hs` holds every published message exactly as sent (the parts of
 `kinect2hull.stream`): per message a little-endian u32 part count, then per part a
 u64 byte length and the bytes. `frames.csv` has one row per published frame (seq,
-stamps, latency, hull count, stage timings, reused/segmented counts), `hulls.json` the
-last published set, and `summary.json` (written last, atomically) the run's
-statistics. The stream file is appended frame by frame, so a run stopped at any moment
-keeps every message written before.
+stamps, latency, hull count, stage timings, and how many objects were reused,
+segmented here, tracked rigidly, published provisionally, refined in the
+background), `hulls.json` the last published set, and `summary.json` (written last,
+atomically) the run's statistics. The stream file is appended frame by frame, so a
+run stopped at any moment keeps every message written before.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ STREAM_FILE = "stream.k2hs"
 _COLUMNS = (
     "seq", "stamp_s", "frame_wall_s", "publish_wall_s", "latency_ms", "hulls",
     "objects", "reused", "segmented", "occluded_kept", "robot_pixels", "plane_refit",
-    "ingest_ms", "self_filter_ms", "plane_ms", "filter_ms", "segment_ms",
+    "tracked", "provisional", "refined", "ingest_ms", "self_filter_ms", "plane_ms",
+    "filter_ms", "segment_ms",
 )  # fmt: skip
 
 
@@ -52,8 +54,9 @@ class Recorder:
                f"{1e3 * (publish_wall_s - res.wall_s):.3f}", len(res.hulls),
                c.get("objects", 0), c.get("reused", 0), c.get("segmented", 0),
                c.get("occluded_kept", 0), c.get("robot_pixels", 0),
-               int(bool(c.get("plane_refit", False)))]  # fmt: skip
-        row += [f"{t.get(k, 0.0):.3f}" for k in _COLUMNS[12:]]
+               int(bool(c.get("plane_refit", False))), c.get("tracked", 0),
+               c.get("provisional", 0), c.get("refined", 0)]  # fmt: skip
+        row += [f"{t.get(k, 0.0):.3f}" for k in _COLUMNS[_COLUMNS.index("ingest_ms"):]]
         self._csv.writerow(row)
         self.last = res
 

@@ -62,12 +62,15 @@ class RigidConfig:
     """Largest rotation from the key frame."""
     max_tracked_frames: int = 900
     """Re-segment after this many tracked frames without a re-segmentation (30 s)."""
+    refresh_rest_frames: int = 10
+    """Re-segment a tracked object once it has been at rest this many frames."""
 
     def __post_init__(self) -> None:
         for name in ("key_points", "sample_points", "iterations", "converged_m",
                      "residual_k", "inlier_k", "slide_k", "turn_gain",
                      "min_inlier_fraction",
-                     "max_rotation_deg", "max_tracked_frames"):  # fmt: skip
+                     "max_rotation_deg", "max_tracked_frames",
+                     "refresh_rest_frames"):  # fmt: skip
             check_positive(getattr(self, name), name)
 
 

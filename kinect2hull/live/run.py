@@ -5,8 +5,10 @@
 pipeline inline or over processes, publishes every hull set (ZeroMQ), records it
 (`--out`), and returns the run's statistics: frames in, published, dropped (late at
 the reader, or the segment stage busy), throughput, latency frame -> published,
-per-stage median timings, and for synthetic frames with the arm in view the number
-of published hulls that are the arm itself (`arm_phantoms`).
+per-stage median timings, how the objects of the published sets were updated
+(`object_updates`: reused, tracked, segmented, provisional, refined, ...), and for
+synthetic frames with the arm in view the number of published hulls that are the arm
+itself (`arm_phantoms`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ log = logging.getLogger("kinect2hull")
 
 PHANTOM_NEAR_ARM_M = 0.03  # a hull vertex this close to the arm's capsules is "on" it
 PHANTOM_TRUE_BOX_M = 0.02  # ... unless it is this close to a true object's box
+OBJECT_COUNTS = ("reused", "tracked", "segmented", "provisional", "refined", "refreshed",
+                 "track_failed", "occluded_kept")  # summed over the published sets
 
 
 @dataclass(frozen=True)
@@ -170,6 +174,7 @@ def run_live(
         rec = Recorder(out_dir)
     robot_here = build_robot(spec)
     lat, wall_pub, timings = [], [], {}
+    objects = dict.fromkeys(OBJECT_COUNTS, 0)
     phantoms = [0]
     seqs = []
 
@@ -187,6 +192,8 @@ def run_live(
         seqs.append(res.seq)
         for k, v in res.timings_ms.items():
             timings.setdefault(k, []).append(v)
+        for k in OBJECT_COUNTS:
+            objects[k] += int(res.counts.get(k, 0))
         if spec.kind == "synthetic" and robot_here is not None:
             phantoms[0] += arm_phantoms(res.hulls, robot_here, res.q)
         if on_result is not None:
@@ -220,6 +227,7 @@ def run_live(
         "latency_median_ms": _median(lat),
         "latency_p99_ms": round(float(np.percentile(lat, 99)), 3) if lat else None,
         "stage_median_ms": {k: _median(v) for k, v in sorted(timings.items())},
+        "object_updates": objects,
         "arm_phantoms": phantoms[0] if spec.robot else None,
         "elapsed_s": round(elapsed, 3),
         "errors": stats.errors,

@@ -48,11 +48,13 @@ class Frame:
     """One timestamped depth frame.
 
     seq : int, 0, 1, ... in delivery order. stamp_s : float, the frame's own time (s).
-    wall_s : float, time.time() when it was taken/delivered. depth_raw : (h, w) uint16
-    raw depth (units per metre in camera.depth_scale). camera : Camera (intrinsics and
-    camera2world). color : (h, w, 3) uint8 or None. q : (n,) joint values (rad) of the
-    robot at stamp_s, or None. truth : ground truth of synthetic frames (hit_id (h, w)
-    int64 and scene time), else None.
+    wall_s : float, time.time() when it was taken (played recordings: when it was
+    due, even if handed out late, so latencies include the reader's lag).
+    depth_raw : (h, w) uint16 raw depth (units per metre in camera.depth_scale).
+    camera : Camera (intrinsics and camera2world). color : (h, w, 3) uint8 or None.
+    q : (n,) joint values (rad) of the robot at stamp_s, or None.
+    truth : ground truth of synthetic frames (hit_id (h, w) int64 and scene time), else
+    None.
     """
 
     seq: int
@@ -93,15 +95,19 @@ class _Pacer:
         return False
 
     def wait(self, stamp_s: float) -> float:
+        """Wait until the frame is due; returns its capture time: the due time when
+        paced (also when handed out late, so that latencies include the reader's lag),
+        else now."""
         now = time.time()
         if self._t0_wall is None:
             self._t0_wall, self._t0_stamp = now, stamp_s
             return now
         d = self.due(stamp_s)
-        if d is not None and d > now:
+        if d is None:
+            return now
+        if d > now:
             time.sleep(d - now)
-            now = time.time()
-        return now
+        return d
 
 
 def read_joint_table(path: str | Path) -> tuple[str, list[str], np.ndarray]:
