@@ -5,11 +5,12 @@ A plane cut cannot separate a comb in one step: every cut across the slats keeps
 piece of the rail, and cutting the rail off first gains little by itself. Here the
 points are instead over-segmented into small cells (farthest-point seeds, nearest-seed
 assignment), and adjacent cells are merged, cheapest first, while the convex hull of
-the merged visible points stays at most `max_free_fraction` seen-free (Monte-Carlo
+the merged visible points stays at most half of `max_free_fraction` seen-free (Monte-Carlo
 samples in the hull against the depth image, `thin_split.seen_free`). Two slats
 joined only through their rail never merge with each other directly: their hull
 would span the gap; the rail cells end up with whichever slat they merge with first.
-Cells left under `min_points` join the neighbour whose union is cheapest.
+Cells left under `min_points` join the neighbour whose union is cheapest, and while
+more than `max_clusters` remain the cheapest union is made anyway.
 
 Only the visible points are used (no completion), so this finds gaps in the seen
 surface; bridging that the completion adds (a part completed under an occluder) is
@@ -66,18 +67,23 @@ def gap_partition(
     rng: np.random.Generator,
     max_free_fraction: float,
     min_points: int,
-    n_cells: int = 16,
-    n_sub: int = 1000,
+    max_clusters: int = 8,
+    n_cells: int = 64,
+    n_sub: int = 1500,
     n_samples: int = 200,
 ) -> np.ndarray | None:
     """(n,) cluster label per point, or None when the points form one cluster.
 
     `n_cells` seeds over a subsample of `n_sub` points; cells adjacent through the
-    subsample's 6-nearest-neighbour graph; merge test on `n_samples` samples.
+    subsample's 6-nearest-neighbour graph; merge test on `n_samples` samples. Beyond
+    `max_clusters` clusters the cheapest union is made even when it is too free.
     """
     n = len(pts)
     if n < 2 * min_points:
         return None
+    # the visible points' hull leaves out what completion adds (depth, growth), which
+    # bridges too: the merge test is twice as strict as the pieces' own target
+    merge_free = 0.5 * max_free_fraction
     sub_i = np.sort(rng.choice(n, min(n, n_sub), replace=False))
     sub = pts[sub_i]
     m = int(min(n_cells, max(2, n // max(min_points, 1))))
@@ -107,7 +113,9 @@ def gap_partition(
             break
         c, i, j = min(cands)
         small = [k for k in members if len(members[k]) * n < min_points * len(sub)]
-        if c > max_free_fraction:
+        if c > merge_free and len(members) > max_clusters:
+            small = small or [i]  # too many clusters: the cheapest union anyway
+        if c > merge_free:
             if not small:
                 break
             k = small[0]  # a cell too small to stand alone: its cheapest neighbour

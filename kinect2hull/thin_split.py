@@ -72,8 +72,8 @@ class ThinSplitParams:
     score_points: int = 300
     """Visible points (plus their hull vertices) used to score a cut."""
     gap_partition: bool = False
-    """When no plane cut of a piece helps, try the bottom-up partition at the gaps of
-    its visible surface (`thin_gaps`: combs, slatted backs) once. Off by default: on
+    """Before the plane cuts, try the bottom-up partition at the gaps of each part's
+    visible surface (`thin_gaps`: combs, slatted backs) once. Off by default: on
     the real frames it gained nothing (NYU dining 0.041 -> 0.041) at 2-4x the CPU of
     the plane cuts; on a rendered comb of slats 0.28 -> 0.22 (the completion of each
     slat alone is already ~20 % seen-free there)."""
@@ -274,11 +274,13 @@ def split_thin_parts(
     eye = space.camera.camera2world[:3, 3]
     raw = np.asarray(labels, dtype=np.int64).copy()
     # per piece: [part k, selection, hull, fraction, samples, free, open, gaps next]
+    # (the gap partition is tried once per part, first; its pieces get plane cuts)
     pieces = []
     for h in hulls:
         k = int(h.meta["part"])
         frac, x, f = free_fraction(h, space, rng, params.n_samples)
-        pieces.append([k, raw == k, h, frac, x, f, _needs_split(frac, h, params), False])
+        open_ = _needs_split(frac, h, params)
+        pieces.append([k, raw == k, h, frac, x, f, open_, params.gap_partition])
     before = {pc[0]: pc[3] for pc in pieces}
     count = {pc[0]: 1 for pc in pieces}
     while True:
@@ -296,10 +298,10 @@ def split_thin_parts(
             kids = _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up,
                                params, rng, k, gaps)  # fmt: skip
         if kids is None:
-            if gaps or not params.gap_partition:
+            if gaps:  # the plane cuts remain
+                pieces[i][7] = False
+            else:
                 pieces[i][6] = False
-            else:  # no plane cut helps: the gap partition once
-                pieces[i][7] = True
             continue
         count[k] += len(kids) - 1
         pieces[i : i + 1] = [
@@ -426,8 +428,10 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
     if gaps:
         from .thin_gaps import gap_partition
 
-        lab = gap_partition(pts, space, rng, p.max_free_fraction, p.min_points)
-        if lab is None or int(lab.max()) + 1 > p.max_pieces:
+        lab = gap_partition(
+            pts, space, rng, p.max_free_fraction, p.min_points, max_clusters=p.max_pieces
+        )
+        if lab is None:
             return None
         parts = [lab == i for i in range(int(lab.max()) + 1)]
     else:

@@ -1,0 +1,190 @@
+"""Concave-but-thin structures (issue 12, item 4): pieces whose hulls bridge space the
+camera saw empty are split (`kinect2hull.thin_split`), without losing any point.
+
+The scene: a rendered comb (five vertical slats 3 cm wide with 5 cm gaps, a top rail
+and a foot) standing on a table, a panel 35 cm behind it, so the camera sees the
+panel through the gaps. The comb's points form one object; as one convex piece its
+hull spans the gaps. The hull builder of the tests is a stand-in completion (the
+piece's points pushed 2 cm back along their viewing rays, clipped at seen-free
+space), so the test measures the splitting, not the completion rules.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from kinect2hull.errors import ConfigError
+from kinect2hull.freespace import FreeSpace, free_depth_image
+from kinect2hull.hullops import bounded_hull
+from kinect2hull.ingest import cloud_from_depth
+from kinect2hull.rooms import _box, _merge
+from kinect2hull.synth import Scene, SynthConfig, render, table_and_floor
+from kinect2hull.thin_split import (
+    ThinSplitParams,
+    cover_points,
+    free_fraction,
+    sample_hull,
+    seen_free,
+    split_thin_parts,
+)
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _comb():
+    w, gap, h = 0.03, 0.05, 0.35
+    ys = (np.arange(5) - 2) * (w + gap)
+    parts = [
+        _box(f"s{i}", (0.0, y, 0.02 + h / 2), (0.02, w, h)) for i, y in enumerate(ys)
+    ]
+    span = ys[-1] - ys[0] + w
+    parts.append(_box("rail", (0.0, 0.0, 0.02 + h + 0.02), (0.02, span, 0.04)))
+    parts.append(_box("foot", (0.0, 0.0, 0.01), (0.06, span, 0.02)))
+    return _merge("comb", parts)
+
+
+@pytest.fixture(scope="module")
+def comb():
+    """(points (n, 3) of the comb, FreeSpace of the frame)."""
+    table, floor = table_and_floor((1.4, 1.2), (0.0, 0.0))
+    panel = _box("panel", (-0.35, 0.0, 0.3), (0.02, 1.2, 0.6))
+    obj = _comb()
+    scene = Scene(objects=[obj], table=table, floor=floor, structures=[panel])
+    cfg = replace(SynthConfig(), eye_m=(1.0, 0.15, 0.35), target_m=(0.0, 0.0, 0.2))
+    r = render(scene, cfg, np.random.default_rng(0))
+    cloud = cloud_from_depth(r.depth_raw, r.camera)
+    lo, hi = obj.mesh.bounds
+    sel = r.hit_id.reshape(-1)[cloud.pixel_index] == 0
+    sel &= np.all((cloud.points_world > lo - 0.01) & (cloud.points_world < hi + 0.01), 1)
+    pts = cloud.points_world[sel][::2]  # every other point: enough, and faster
+    depth = np.nan_to_num(cloud.depth_m.astype(np.float32))
+    space = FreeSpace(free_depth_image(depth, 2), r.camera, 0.006, 3.0, raw=depth)
+    return pts, space
+
+
+def _builder(pts, space):
+    eye = space.camera.center_world
+
+    def build(sel, k):
+        p = pts[sel]
+        ray = p - eye
+        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        back = space.clip(p, p + 0.02 * ray, 0.002)
+        return bounded_hull(
+            np.vstack([p, back]), f"obj0-p{k}", 0, n_points=len(p), meta={"part": k}
+        )
+
+    return build
+
+
+def _frame_fraction(hulls, space, seed=7):
+    rng = np.random.default_rng(seed)
+    vol = sum(h.volume_m3 for h in hulls)
+    return sum(free_fraction(h, space, rng, 4000)[0] * h.volume_m3 for h in hulls) / vol
+
+
+def test_sample_hull_is_uniform_inside():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(60, 3)) * [0.3, 0.02, 0.1]  # a thin slab
+    h = bounded_hull(pts, "x", 0)
+    x = sample_hull(h, 40000, rng)
+    assert len(x) == 40000 and h.contains(x, 1e-12).all()
+    box = rng.uniform(pts.min(0), pts.max(0), size=(400000, 3))
+    ref = box[h.contains(box, 0.0)]
+    for axis, t in ((0, 0.1), (1, 0.005), (2, -0.03)):
+        assert np.mean(x[:, axis] > t) == pytest.approx(
+            np.mean(ref[:, axis] > t), abs=0.01
+        )
+    assert x.mean(axis=0) == pytest.approx(h.centroid, abs=3e-3)
+
+
+def test_one_piece_comb_bridges_the_gaps(comb):
+    pts, space = comb
+    h = _builder(pts, space)(np.ones(len(pts), bool), 0)
+    assert _frame_fraction([h], space) > 0.25  # the gaps are a third of its front
+    # the panel seen through a gap is free in front of it, a slat's surface is not
+    gap_pt = np.array([[0.0, 0.04, 0.2]])  # between the middle slat and the next
+    slat_pt = np.array([[0.012, 0.0, 0.2]])  # just in front of the middle slat
+    assert seen_free(space, gap_pt)[0] and not seen_free(space, slat_pt)[0]
+
+
+def _check_pieces(lab, hulls, pts):
+    """Every point in its own piece's hull; ids, meta and labels agree."""
+    assert (lab >= 0).all()
+    for h in hulls:
+        k = int(h.id.split("-p")[1])
+        assert h.meta["part"] == k
+        assert h.contains(pts[lab == k]).all()
+    assert sorted(int(h.id.split("-p")[1]) for h in hulls) == list(range(len(hulls)))
+
+
+def test_gap_partition_splits_the_comb_and_covers_its_points(comb):
+    pts, space = comb
+    build = _builder(pts, space)
+    labels = np.zeros(len(pts), dtype=np.int64)
+    one = build(labels == 0, 0)
+    p = ThinSplitParams(gap_partition=True, max_pieces=16, cover_raw=False)
+    lab, hulls = split_thin_parts(labels, [one], pts, build, space, UP, 0, p)
+    before, after = _frame_fraction([one], space), _frame_fraction(hulls, space)
+    assert len(hulls) >= 7  # five slats, the rail, the foot
+    # 0.35 -> 0.066 here; 0.28-0.44 -> 0.04-0.07 on four other combs and views
+    assert after <= 0.07 and after <= before / 5
+    _check_pieces(lab, hulls, pts)
+    # deterministic
+    lab2, hulls2 = split_thin_parts(labels, [one], pts, build, space, UP, 0, p)
+    assert np.array_equal(lab, lab2)
+    assert [h.id for h in hulls] == [h.id for h in hulls2]
+    pairs = zip(hulls, hulls2, strict=True)
+    assert all(np.allclose(a.vertices, b.vertices) for a, b in pairs)
+
+
+def test_plane_cut_splits_an_l(comb):
+    """The rail and one end slat (a Gamma): one plane cut takes the notch out."""
+    pts, space = comb
+    gamma = (pts[:, 2] > 0.37) | ((pts[:, 1] < -0.14) & (pts[:, 2] > 0.03))
+    sub = pts[gamma]
+    build = _builder(sub, space)
+    labels = np.zeros(len(sub), dtype=np.int64)
+    one = build(labels == 0, 0)
+    p = ThinSplitParams(min_free_volume_m3=0.0)  # a 1 l object: every cm^3 counts
+    lab, hulls = split_thin_parts(labels, [one], sub, build, space, UP, 0, p)
+    before, after = _frame_fraction([one], space), _frame_fraction(hulls, space)
+    assert before > 0.2 and 2 <= len(hulls) <= 4
+    assert after <= 0.05
+    assert all("thin_split" in h.meta for h in hulls)
+    _check_pieces(lab, hulls, sub)
+
+
+def test_a_solid_piece_is_left_alone(comb):
+    """A slat alone is not bridging anything: no split, same hull object back."""
+    pts, space = comb
+    one = np.abs(pts[:, 1]) < 0.02  # the middle slat (and its bit of rail and foot)
+    one &= (pts[:, 2] > 0.03) & (pts[:, 2] < 0.36)
+    sub = pts[one]
+    b = _builder(sub, space)
+    h = b(np.ones(len(sub), bool), 0)
+    lab, hulls = split_thin_parts(np.zeros(len(sub), np.int64), [h], sub, b, space, UP, 0)
+    assert hulls[0] is h and len(hulls) == 1
+
+
+def test_cover_points_adds_exactly_the_outside_points():
+    rng = np.random.default_rng(3)
+    raw = rng.normal(size=(400, 3)) * [0.1, 0.1, 0.01]
+    smooth = raw * [1.0, 1.0, 0.3]  # "denoised": flatter than the raw points
+    h = bounded_hull(smooth, "obj0-p0", 0, meta={"part": 0, "max_vertices": 64})
+    assert not h.contains(raw).all()
+    (g,) = cover_points(np.zeros(400, np.int64), [h], raw)
+    assert g.contains(raw).all() and g.contains(smooth).all()
+    assert g.meta["raw_points_added"] == int((~h.contains(raw)).sum())
+    both = bounded_hull(np.vstack([raw, smooth]), "r", 0)
+    assert h.volume_m3 < g.volume_m3 <= both.volume_m3 + 1e-12
+
+
+def test_params_are_checked():
+    with pytest.raises(ConfigError, match="max_free_fraction"):
+        ThinSplitParams(max_free_fraction=1.5)
+    with pytest.raises(ConfigError, match="min_points"):
+        ThinSplitParams(min_points=0)
