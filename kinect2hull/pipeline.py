@@ -162,8 +162,9 @@ def run_filter(
                 rec["warnings"] = warnings
         written = [
             artifacts.write_objects(
-                tmp / "objects.npz", cloud, res.objects, res.support_plane
-            ),
+                tmp / "objects.npz", cloud, res.objects, res.support_plane,
+                tuple(getattr(res, "planes", ()) or ()),
+            ),  # fmt: skip
             _objects_ply(tmp, cloud, res.objects),
         ]
         _finish_manifest(m, tmp, written)
@@ -253,6 +254,7 @@ def run_segment(
     `require_objects`."""
     with output_set(out_dir, merge=True) as tmp:
         cloud, objects, plane = artifacts.read_objects(objects_path)
+        planes = artifacts.read_object_planes(objects_path)  # walls, floor, table
         m = _manifest("segment", seed)
         m.add_input("objects", objects_path)
         m.config = {"segment": config_to_dict(scfg)}
@@ -266,7 +268,7 @@ def run_segment(
             if warnings:
                 rec["warnings"] = warnings
         written = _write_hull_outputs(
-            tmp, cloud, objs, dec, scfg, preview, warnings=warnings
+            tmp, cloud, objs, dec, scfg, preview, warnings=warnings, planes=planes
         )
         _finish_manifest(m, tmp, written)
     return {

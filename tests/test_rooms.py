@@ -105,3 +105,30 @@ def test_support_up_hint_finds_the_floor_not_the_ceiling():
         ceiling = [p for p in res.planes if p.normal @ r.up_camera < -0.95]
         assert ceiling and all(p.kind == "structure" for p in ceiling)
         assert res.plane_choice["up_source"] == "hint"
+
+
+def test_filter_then_segment_keeps_every_plane(tmp_path, corridor):
+    """`filter` -> objects.npz -> `segment` carries all planar obstacles (floor and
+    walls), not only the support, into hulls.json."""
+    from kinect2hull.config import FilterConfig
+    from kinect2hull.exchange.artifacts import read_object_planes, write_cloud
+    from kinect2hull.exchange.hulls_json import read_hull_set
+    from kinect2hull.pipeline import run_filter, run_segment
+    from kinect2hull.segment import SegmentConfig
+
+    r, cloud, res = corridor
+    write_cloud(tmp_path / "cloud.npz", cloud)
+    run_filter(tmp_path / "cloud.npz", tmp_path / "f", FilterConfig(), 0)
+    stored = read_object_planes(tmp_path / "f" / "objects.npz")
+    assert [p.kind for p in stored] == [p.kind for p in res.planes]
+    assert len(stored) >= 3  # the floor (support) and two walls
+    run_segment(tmp_path / "f" / "objects.npz", tmp_path / "s", SegmentConfig(), 0)
+    hs = read_hull_set(tmp_path / "s" / "hulls.json")
+    assert sorted(p.kind for p in hs.planes) == sorted(p.kind for p in res.planes)
+    for a, b in zip(
+        sorted(hs.planes, key=lambda p: p.id),
+        sorted(res.planes, key=lambda p: p.id),
+        strict=True,
+    ):
+        assert np.allclose(a.normal, b.normal, atol=1e-6)
+        assert a.offset == pytest.approx(b.offset, abs=1e-6)

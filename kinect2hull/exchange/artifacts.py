@@ -99,10 +99,12 @@ def write_objects(
     cloud: Cloud,
     objects: list[np.ndarray],
     support_plane: np.ndarray | None,
+    planes: tuple = (),
 ) -> Path:
     """Write filtered objects as objects.npz: the object points with their object label
     and pixel index, the support plane, the camera and the depth image (for the
-    free-space test of the segmenter)."""
+    free-space test of the segmenter), and the frame's planar obstacles (`planes`,
+    hulls.json's plane entries as JSON text; read back by `read_object_planes`)."""
     idx = np.concatenate(objects) if objects else np.zeros(0, np.int64)
     labels = np.concatenate(
         [np.zeros(0, np.int64)]
@@ -120,7 +122,28 @@ def write_objects(
         arrays["depth_m"] = cloud.depth_m
     if cloud.colors is not None:
         arrays["colors"] = cloud.colors[idx]
+    if planes:
+        from .hulls_json import plane_to_dict
+
+        arrays["planes_json"] = np.array(json.dumps([plane_to_dict(p) for p in planes]))
     return _save_npz(path, arrays)
+
+
+def read_object_planes(path: str | Path) -> tuple:
+    """The planar obstacles (`hulls.PlanarObstacle`) stored in objects.npz; () for a
+    file without them (written before planes were carried, or a scene with none)."""
+    from .hulls_json import plane_from_dict
+
+    a = _load_npz(path, OBJECTS_KIND)
+    if "planes_json" not in a:
+        return ()
+    try:
+        doc = json.loads(str(a["planes_json"]))
+    except ValueError as exc:
+        raise DataError(f"{path}: planes_json is not JSON ({exc})") from None
+    if not isinstance(doc, list):
+        raise DataError(f"{path}: planes_json must be a list of planes")
+    return tuple(plane_from_dict(d, f"{path}: planes_json") for d in doc)
 
 
 def read_objects(path: str | Path) -> tuple[Cloud, list[np.ndarray], np.ndarray | None]:
