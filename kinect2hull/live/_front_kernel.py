@@ -96,6 +96,26 @@ def _flying(zr, zmax, zmin, radius, k_sigma, q_k, slope_k):
     return good
 
 
+@njit(cache=True)
+def above_plane_pixels(flat, nr, off, clear):
+    """Flat indices of the pixels with depth whose point c + z r lies more than `clear`
+    above the plane: z (n.r) + (n.c + d) > clear, evaluated as the numpy expression
+    `flat * nr + off` is (same rounding)."""
+    n = 0
+    for i in range(flat.shape[0]):
+        z = flat[i]
+        if z > 0 and z * nr[i] + off > clear:
+            n += 1
+    out = np.empty(n, np.int64)
+    k = 0
+    for i in range(flat.shape[0]):
+        z = flat[i]
+        if z > 0 and z * nr[i] + off > clear:
+            out[k] = i
+            k += 1
+    return out
+
+
 def front_mask(raw: np.ndarray, camera, fcfg) -> tuple[np.ndarray, np.ndarray]:
     """(z (h, w) float64 metres as `depth_to_m`, good (h, w) bool: in range and not a
     flying pixel) for a raw depth image of the camera's size (checked by the caller).

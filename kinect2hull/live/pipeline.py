@@ -229,10 +229,16 @@ def prepare(
     # is (n.c + d) + z (n.r); only the pixels above are back-projected
     if plane is not None:
         nr = _plane_rays(cam, rays, plane)
-        sd = flat * nr
-        sd += float(plane[:3] @ cam.center_world + plane[3])
+        off = float(plane[:3] @ cam.center_world + plane[3])
         clear = max(fcfg.plane_threshold_m, fcfg.plane_clearance_m)
-        pix = np.flatnonzero((flat > 0) & (sd > clear))
+        if cfg.compiled_front:
+            from ._front_kernel import above_plane_pixels
+
+            pix = above_plane_pixels(flat, nr, off, float(clear))
+        else:
+            sd = flat * nr
+            sd += off
+            pix = np.flatnonzero((flat > 0) & (sd > clear))
     else:
         pix = np.flatnonzero(flat > 0)
     pts = np.take(rays, pix, axis=0)
