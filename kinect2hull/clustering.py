@@ -201,4 +201,54 @@ def _order_clusters(
     return out
 
 
+def attach_small_clusters(
+    points: np.ndarray,
+    clusters: list[np.ndarray],
+    small: int,
+    tolerance_m: float | np.ndarray,
+) -> list[np.ndarray]:
+    """Clusters with a small one (< `small` members) joined to the cluster it touches.
+
+    The organised pass links only image-window neighbours, so a sliver that meets an
+    object in 3-D across a few missing pixels (a chair-back edge behind a mixed-pixel
+    seam) comes out as its own object on some frames and not on others. A small
+    cluster whose nearest point of another cluster is within the cluster tolerance
+    (`tolerance_m`: scalar, or per member of `points`; the larger of the two points)
+    joins the nearest such cluster, as 3-D Euclidean clustering would join them.
+    points : (m, 3) positions that `clusters` (index arrays into them) refer to.
+    Returns the clusters, largest first (ties: lowest first index).
+    """
+    if len(clusters) < 2 or not any(len(c) < small for c in clusters):
+        return clusters
+    tol = np.broadcast_to(np.asarray(tolerance_m, dtype=np.float64), (len(points),))
+    owner = -np.ones(len(points), dtype=np.int64)
+    for k, c in enumerate(clusters):
+        owner[c] = k
+    members = [np.asarray(c) for c in clusters]
+    inside = np.flatnonzero(owner >= 0)
+    tree = cKDTree(points[inside])  # owners change below, positions do not
+    r_max = float(tol[inside].max())
+    for k in sorted(range(len(clusters)), key=lambda k: len(clusters[k])):
+        c = members[k]
+        if len(c) == 0 or len(c) >= small:
+            continue
+        best, to = np.inf, -1
+        for a, near in zip(c, tree.query_ball_point(points[c], r_max), strict=True):
+            nb = inside[np.asarray(near, dtype=np.int64)]
+            nb = nb[owner[nb] != k]
+            if len(nb) == 0:
+                continue
+            d = np.linalg.norm(points[nb] - points[a], axis=1)
+            ok = d <= np.maximum(tol[a], tol[nb])
+            if ok.any() and d[ok].min() < best:
+                best, to = float(d[ok].min()), int(owner[nb[ok][np.argmin(d[ok])]])
+        if to < 0:
+            continue
+        members[to] = np.sort(np.concatenate([members[to], c]))
+        owner[c] = to
+        members[k] = c[:0]
+    out = [c for c in members if len(c)]
+    return sorted(out, key=lambda c: (-len(c), int(c[0])))
+
+
 # --------------------------------------------------------------------------- the chain

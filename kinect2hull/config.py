@@ -109,6 +109,9 @@ class FilterConfig:
     objects; 100 points is a 3 cm patch at 1.3 m."""
     cluster_max_points: int | None = None
     """Larger clusters are dropped (walls); None keeps all."""
+    cluster_attach_small: bool = True
+    """Organised clouds: a cluster under 3 x cluster_min_points that touches another in
+    3-D (within the cluster tolerance) joins it (`clustering.attach_small_clusters`)."""
     max_objects: int = 0
     """Keep at most this many objects, largest first (0: all)."""
 

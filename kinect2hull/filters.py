@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from .clustering import (  # noqa: F401  (re-exported: filters' public names)
     _order_clusters,
+    attach_small_clusters,
     cluster_tolerance_m,
     euclidean_clusters,
     grid_normals,
@@ -494,6 +495,11 @@ def _filter_organised(
         max(1, cfg.cluster_min_points // (s * s)),
         None if cfg.cluster_max_points is None else cfg.cluster_max_points // (s * s),
     )
+    if cfg.cluster_attach_small:  # slivers that touch an object in 3-D join it
+        clusters = attach_small_clusters(
+            gpts[cand], clusters, 3 * max(1, cfg.cluster_min_points // (s * s)),
+            cfg.cluster_tolerance_m if node_tol is None else node_tol,
+        )  # fmt: skip
     if cfg.max_objects:
         clusters = clusters[: cfg.max_objects]
     removed["small_clusters_grid"] = int(len(cand) - sum(len(c) for c in clusters))

@@ -132,3 +132,30 @@ def test_filter_then_segment_keeps_every_plane(tmp_path, corridor):
     ):
         assert np.allclose(a.normal, b.normal, atol=1e-6)
         assert a.offset == pytest.approx(b.offset, abs=1e-6)
+
+
+def test_small_cluster_touching_an_object_joins_it():
+    from kinect2hull.clustering import attach_small_clusters
+
+    rng = np.random.default_rng(0)
+    big = rng.uniform([0, 0, 1], [0.3, 0.3, 1.01], (400, 3))
+    other = rng.uniform([1, 0, 1], [1.3, 0.3, 1.01], (300, 3))  # far from big
+    sliver = rng.uniform([0.305, 0, 1], [0.32, 0.3, 1.01], (20, 3))  # touches big
+    lone = rng.uniform([0.6, 0.6, 1], [0.62, 0.62, 1.01], (20, 3))  # touches nothing
+    pts = np.vstack([big, other, sliver, lone])
+    cl = [np.arange(400), np.arange(400, 700), np.arange(700, 720), np.arange(720, 740)]
+    out = attach_small_clusters(pts, cl, small=50, tolerance_m=0.02)
+    assert [len(c) for c in out] == [420, 300, 20]
+    assert set(out[0]) == set(range(400)) | set(range(700, 720))
+    # large clusters never merge, however close
+    assert len(attach_small_clusters(pts, cl, small=10, tolerance_m=1.0)) == 4
+
+
+def test_static_dining_sequence_gives_the_same_counts():
+    """Three frames of the same pose-less dining room (independent noise): the same
+    planes and objects each time (a chair-back sliver used to come and go)."""
+    counts = set()
+    for seed in (11, 12, 13):
+        _, _, res = _run("synth_dining", seed)
+        counts.add((len(res.planes), len(res.objects)))
+    assert len(counts) == 1
