@@ -22,7 +22,9 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
   samples per hull, seeded);
 - points_inside: own object points inside the hulls (plane tolerance 1e-9 m), and
   points_inside_margin (1 cm);
-- ms: median wall time of ingest + filter + segment over --repeats runs.
+- ms, cpu_ms: median wall and process (CPU) time of filter + segment over --repeats
+  runs (after one untimed run of the first frame, which compiles the numba kernels;
+  on a shared machine cpu_ms is the steadier figure).
 """
 
 from __future__ import annotations
@@ -134,12 +136,13 @@ def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path 
     from kinect2hull.segment import SegmentConfig
 
     fcfg, scfg = FilterConfig(), SegmentConfig()
-    ts = []
+    ts, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = filter_cloud(cloud, fcfg, np.random.default_rng(0))
         objs, dec = _segment(cloud, res.objects, res.support_plane, scfg, 0)
         ts.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     rot = cloud.camera.camera2world[:3, :3]
     planes = list(getattr(res, "planes", ()) or ())
     sup = res.support_plane
@@ -180,6 +183,7 @@ def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path 
         "points_inside_margin": ev["points_inside_margin"],
         "warnings": list(getattr(res, "warnings", ()) or ()),
         "ms": round(1e3 * float(np.median(ts)), 1),
+        "cpu_ms": round(1e3 * float(np.median(cpu)), 1),
     }
     if preview is not None:
         from kinect2hull.exchange.preview import write_preview
@@ -208,6 +212,7 @@ def main() -> None:
         for n, s in STATIC_SEQ
     ]
     frames = {}
+    warm = False  # the first frame run compiles numba kernels: not part of its time
     for name, load in jobs:
         if only and name not in only:
             continue
@@ -216,6 +221,9 @@ def main() -> None:
         if pv is not None:
             pv.parent.mkdir(parents=True, exist_ok=True)
         try:
+            if not warm:
+                run_frame(cloud, up, kind, d_exp, 1, None)
+                warm = True
             frames[name] = run_frame(cloud, up, kind, d_exp, args.repeats, pv)
         except Exception as exc:  # a failed frame is a result too
             frames[name] = {"error": f"{type(exc).__name__}: {exc}"}
@@ -244,6 +252,9 @@ def main() -> None:
         "static_sequence_consistent": len({(v["planes"], v["objects"]) for v in seq})
         <= 1,
         "median_ms": round(float(np.median([v["ms"] for v in ok])), 1) if ok else None,
+        "median_cpu_ms": (
+            round(float(np.median([v["cpu_ms"] for v in ok])), 1) if ok else None
+        ),
     }
     print(json.dumps(doc, indent=1))
 
