@@ -7,7 +7,7 @@ Penetrations are counted against the hulls and the table (the replay's own check
 against the exact meshes of scene.json (`sim.mesh_check`), with the arm's capsules.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/replay_sweep.py --json [--layouts N]
-        [--holdout] [--work DIR] [--png] [--workers N] [--collect]
+        [--holdout] [--work DIR] [--png] [--workers N] [--collect] [--reuse]
 
 Seeds 100..100+N-1 are the development set; `--holdout` runs seeds 900..904 instead
 (kept aside: run only at the end). Prints one stderr line per layout and, with --json,
@@ -71,12 +71,15 @@ def _k2h(*args: str) -> None:
         raise RuntimeError(f"{' '.join(args[:3])}: {res.stderr.strip()[-300:]}")
 
 
-def one_layout(seed: int, work: Path, png: bool) -> dict:
+def one_layout(seed: int, work: Path, png: bool, reuse: bool = False) -> dict:
     d = work / f"seed{seed}"
     t0 = time.perf_counter()
-    _k2h("--seed", str(seed), "synth", "-o", str(d / "scan"), "--layout", "random")
-    _k2h("scan-to-hulls", str(d / "scan"), "-o", str(d / "hulls"), *SCAN_OPTS)
     row: dict = {"seed": seed}
+    if reuse and (d / "hulls" / "hulls.json").is_file():
+        row["hulls_reused"] = True  # the scan and hulls of an earlier sweep
+    else:
+        _k2h("--seed", str(seed), "synth", "-o", str(d / "scan"), "--layout", "random")
+        _k2h("scan-to-hulls", str(d / "scan"), "-o", str(d / "hulls"), *SCAN_OPTS)
     try:
         hulls, meta = read_hulls(d / "hulls" / "hulls.json")
     except DataError as exc:  # an inconsistent hull from the scan: say so, repair
@@ -130,6 +133,7 @@ def one_layout(seed: int, work: Path, png: bool) -> dict:
             "start_clearance_m": m["start_clearance_m"],
             "min_clearance_m": m["min_clearance_m"],
             "contour_error_median_m": m["contour_error_median_m"],
+            "contour_contact_s": m["contour_contact_s"],
             "completion_time_s": m["completion_time_s"],
             "duration_s": m["duration_s"],
             "wall_s": m["wall_time_s"],
@@ -171,11 +175,11 @@ def _agg(rows: list[dict], name: str) -> dict:
     }
 
 
-def _layout_row(seed: int, work: Path, png: bool) -> dict:
+def _layout_row(seed: int, work: Path, png: bool, reuse: bool = False) -> dict:
     """One layout's row (errors recorded, never raised); saved as seed<N>/row.json
     so an interrupted sweep keeps what it measured (`--collect`)."""
     try:
-        row = one_layout(seed, work, png)
+        row = one_layout(seed, work, png, reuse)
     except Exception as exc:  # one bad layout never ends the sweep
         row = {"seed": seed, "error": f"{type(exc).__name__}: {exc}"[:300]}
     (work / f"seed{seed}").mkdir(parents=True, exist_ok=True)
@@ -231,6 +235,12 @@ def main() -> int:
     ap.add_argument(
         "--collect", action="store_true", help="only summarise the rows saved in --work"
     )
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="replay the hulls already in --work (no new synth/scan; compares the "
+        "replay alone on fixed hulls)",
+    )
     args = ap.parse_args()
     seeds = (
         list(HOLDOUT_SEEDS)
@@ -256,7 +266,9 @@ def main() -> int:
 
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(args.workers, mp_context=ctx) as pool:
-            futs = [pool.submit(_layout_row, s, work, args.png) for s in seeds]
+            futs = [
+                pool.submit(_layout_row, s, work, args.png, args.reuse) for s in seeds
+            ]
             rows = []
             for f in futs:
                 rows.append(f.result())
@@ -264,7 +276,7 @@ def main() -> int:
     else:
         rows = []
         for seed in seeds:
-            rows.append(_layout_row(seed, work, args.png))
+            rows.append(_layout_row(seed, work, args.png, args.reuse))
             _say(_line(rows[-1]))
     summary = summarise(rows)
     if args.json:

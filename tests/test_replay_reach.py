@@ -19,8 +19,8 @@ from kinect2hull.robots import jaco as jaco_mod
 from kinect2hull.robots.ik import ReachConfig, tool_pose
 from kinect2hull.robots.jaco_hand import TOOL_POINT_M
 from kinect2hull.sim import replay as sim
-from kinect2hull.sim.reach import Planner, cyclic_runs, offset_contour
-from kinect2hull.sim.replay_script import preferred_start_xy
+from kinect2hull.sim.reach import Planner, Waypoint, cyclic_runs, offset_contour
+from kinect2hull.sim.replay_script import _open_legs, preferred_start_xy
 
 URDF = read_urdf(
     Path(__file__).parent
@@ -154,3 +154,75 @@ def test_unreachable_via_point_is_pulled_in_not_fatal():
     whole = [s for s in script.skipped if s["object"] == 2]
     assert len(whole) == 1 and whole[0]["reason"].startswith("whole contour unreachable")
     assert whole[0]["arc_m"] > 0.5
+
+
+class _FakeApproaches:
+    """Approaches whose descents are refused at the given sample indices and whose
+    lifts are refused at others (the poses themselves are dummies)."""
+
+    def __init__(self, no_entry: set[int], no_lift: set[int]):
+        self.no_entry, self.no_lift = no_entry, no_lift
+
+    def approach(self, pts, nrm, q, tilt, i, z, lift=False):
+        if i in (self.no_lift if lift else self.no_entry):
+            return None, "blocked"
+        w = Waypoint(np.r_[pts[i], z], np.zeros(6), 0.0)
+        return (w, w), ""
+
+
+def test_open_arc_entered_mid_way_is_followed_both_ways():
+    """An arc whose first samples have no clear approach and whose last ones no
+    clear lift: entered at the first clear sample, followed back (clockwise) to its
+    start, then on to its end, and back to the last clear lift; the legs' credited
+    tool path adds up to the whole arc, each stretch credited once."""
+    pts = offset_contour(np.array([[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]]),
+                         0.05, 0.03)  # fmt: skip
+    m = len(pts)
+    ds = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+    aim = pts[::1]
+    s_aim = np.r_[0.0, np.cumsum(ds)[:-1]]
+    per = float(ds.sum())
+    idx = (3 + np.arange(12)) % m  # an open arc of 12 samples
+    b = _FakeApproaches({int(i) for i in idx[:5]}, {int(i) for i in idx[8:]})
+    k_entry = 5
+    via = Waypoint(np.r_[pts[idx[k_entry]], 0.1], np.zeros(6), 0.0)
+    legs, end = _open_legs(b, pts, None, None, np.zeros(m), 0.05, idx, k_entry, via,
+                           s_aim, ds, per)  # fmt: skip
+    assert [leg.direction for leg in legs] == [-1, 1, 1, -1]
+    assert legs[0].s_start == pytest.approx(s_aim[idx[k_entry]])
+    arc = float(ds[idx[:-1]].sum())
+    assert sum(leg.arc_m for leg in legs) == pytest.approx(arc)
+    assert [leg.arc_m > 0 for leg in legs] == [True, False, True, False]
+    # the last leg runs back from the arc's end to the last sample with a lift
+    assert legs[-1].s_start == pytest.approx(s_aim[idx[-1]])
+    assert legs[-1].length_aim == pytest.approx(s_aim[idx[-1]] - s_aim[idx[7]])
+    np.testing.assert_allclose(end.p[:2], pts[idx[7]])
+    assert aim.shape == pts.shape
+
+
+def test_arc_without_an_entry_at_its_start_is_still_followed(monkeypatch):
+    """Descents are refused on the first 3/4 of the 0.72 m box's reachable arc:
+    the script enters where it may, follows the rest back clockwise, and the
+    sliding replay still follows >= 0.98 of the reachable contour."""
+    from kinect2hull.sim import reach as reach_mod
+
+    orig = reach_mod.Approaches.approach
+    seen: list[int] = []
+
+    def approach(self, pts, nrm, q, tilt, i, z, lift=False):
+        if not lift:
+            seen.append(i)
+            if len(seen) <= 12:  # the first candidates (nearest the arc's start)
+                return None, "blocked by the test"
+        return orig(self, pts, nrm, q, tilt, i, z, lift)
+
+    monkeypatch.setattr(reach_mod.Approaches, "approach", approach)
+    hulls = [box(0, (0.72, 0.0), (0.08, 0.08, 0.10))]
+    script, runs, mets = replay_runs(hulls, ("sliding",), phases="first")
+    legs = [p for p in script.phases if p.kind == "contour"]
+    assert legs[0].direction == -1 and legs[0].arc_m > 0.2  # back to the start
+    assert not any("approach" in s["reason"] for s in script.skipped)
+    m = mets["sliding"]
+    assert m["status"] == "completed"
+    assert m["fraction_of_contour_followed"] >= 0.98
+    assert m["penetrations"] == 0

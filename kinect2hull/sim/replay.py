@@ -8,15 +8,12 @@ the hull set (`sim.replay_script`: reachable arcs checked by IK, approaches clea
 every obstacle), never from the scene's ground truth, so the same script runs on any
 tabletop scan. Pure core: no files; `kinect2hull.replay_stage` reads and writes.
 
-The operator (`operator_twist`) behaves like a person with a joystick who sees the
-hand but does not know the exact geometry. It steers a *tool point* (the fingertip
-centre of the closed hand, `ToolConfig`): in a contour phase it aims at the object's
-footprint shrunk by `aim_inset_m` (a little *inside* the object), commanding `v_op`
-along the contour plus an inward push at `push_angle_deg`, and a height hold toward
-`z_aim` (below what the hand can reach near the table, so it also presses into the
-box/table corner). It holds the hand pointing down, tilted where the script's IK
-needed it (far objects), as a person would re-level it. Transit phases go straight to
-via points. The world frame is the robot base frame (z up, table top z = 0).
+The operator (`sim.operator.operator_twist`) behaves like a person with a joystick
+who sees the hand but does not know the exact geometry: it steers a *tool point* (the
+fingertip centre of the closed hand, `ToolConfig`) along the contour, pushing a little
+into the object, heads straight back when it is far from the contour, and turns a
+finger toward the contour. A phase that stops progressing is abandoned with its reason
+and the script goes on. The world frame is the robot base frame (z up, table top z = 0).
 """
 
 from __future__ import annotations
@@ -43,12 +40,11 @@ from ..robots.dh import ee_pose, forward_kinematics
 from ..robots.ik import (
     ReachConfig,
     hand_down_rotation,
-    rotation_error,
     solve_ik,
     start_configuration,
-    tilted_down_rotation,
 )
 from ..robots.jaco_hand import TOOL_POINT_M, hand_radius_about_axis, jaco_closed_hand
+from .operator import Progress, finger_lobes, operator_twist
 from .reach import plane_distances
 from .replay_metrics import metrics
 from .replay_script import (
@@ -93,6 +89,8 @@ __all__ = [
 HANDS = ("closed", "envelope")
 #: Slower than this fraction of the operator's speed over give_up_s counts as stopped.
 STOP_SPEED_FRACTION = 0.1
+#: The replay's progress record (the name earlier versions used; `sim.operator`).
+_Progress = Progress
 
 
 @dataclass(frozen=True)
@@ -188,92 +186,6 @@ def obstacle_planes(planes: Sequence[Any]) -> tuple[HalfSpace, ...]:
         HalfSpace(np.asarray(p.normal, float), float(p.offset), (0, 1), str(p.id))
         for p in planes
     )
-
-
-@dataclass
-class _Progress:
-    """Mutable bookkeeping of the running phase (local to `run`)."""
-
-    index: int = 0
-    t_start: float = 0.0
-    s_prev: float | None = None
-    travelled: float = 0.0
-    rate: float = 1.0  # smoothed progress speed along the aim path (m/s)
-    lifting: bool = False
-
-
-def _tilt_at(phase: Phase, s: float | None) -> float:
-    if phase.kind != "contour" or s is None or not len(phase.s_samples):
-        return phase.tilt_rad
-    per = perimeter(phase.aim)
-    d = np.abs((phase.s_samples - s + 0.5 * per) % per - 0.5 * per)
-    return float(phase.tilt_samples[int(np.argmin(d))])
-
-
-def operator_twist(
-    phase: Phase,
-    pose: np.ndarray,
-    op: OperatorConfig,
-    prog: _Progress,
-    tool_local: np.ndarray | None = None,
-) -> tuple[np.ndarray, bool]:
-    """The operator's twist (6,) of the flange for its pose (4, 4), steering the tool
-    point `tool_local` (3,) (flange frame; default the flange origin); phase done?"""
-    r = pose[:3, :3] @ (np.zeros(3) if tool_local is None else tool_local)
-    p = pose[:3, 3] + r
-    v = op.speed_m_s
-    s_here = None
-    if phase.kind == "contour":
-        cp, dist, s_here, inside = closest_on_polygon(phase.aim, p[:2])
-    target_rot = tilted_down_rotation(p, _tilt_at(phase, s_here))
-    if op.hold_yaw:
-        w = op.orientation_gain_1_s * rotation_error(target_rot, pose[:3, :3])
-    else:  # tilt the tool z axis back to its target; no yaw command
-        w = op.orientation_gain_1_s * np.cross(pose[:3, 2], target_rot[:, 2])
-    if phase.kind == "goto":
-        e = phase.target - p
-        dist = float(np.linalg.norm(e))
-        if prog.s_prev is not None:
-            prog.rate += 0.02 * ((prog.s_prev - dist) / op.dt_s - prog.rate)
-        prog.s_prev = dist
-        # reached, or close and no longer getting closer (held off by an obstacle)
-        if dist < op.goal_tol_m or (dist < 0.05 and prog.rate < 0.1 * v):
-            return np.zeros(6), True
-        lin = e / dist * min(v, 2.0 * dist + 0.01)
-        return np.r_[lin - np.cross(w, r), w], False
-    # contour: along the aim polygon, pushing inward, holding the height
-    per_aim = perimeter(phase.aim)
-    if prog.s_prev is not None:
-        ds = s_here - prog.s_prev
-        ds -= per_aim * round(ds / per_aim)  # unwrap across vertex 0
-        prog.travelled += ds
-        prog.rate += 0.02 * (ds / op.dt_s - prog.rate)  # ~0.5 s smoothing
-    prog.s_prev = s_here
-    # a person whose hand is stuck in a gap it does not fit lifts it over the
-    # obstruction, then comes back down once it moves again
-    if prog.rate < op.stuck_fraction * op.speed_m_s:
-        prog.lifting = True
-    elif prog.rate > 0.5 * op.speed_m_s:
-        prog.lifting = False
-    if prog.travelled >= phase.length_m:
-        return np.zeros(6), True
-    if dist > 1e-9:
-        n_out = (p[:2] - cp) / dist if not inside else (cp - p[:2]) / dist
-    else:
-        n_out = p[:2] - phase.aim.mean(axis=0)
-        n_out = n_out / max(np.linalg.norm(n_out), 1e-12)
-    tang = np.array([-n_out[1], n_out[0]])  # CCW
-    push = math.tan(math.radians(op.push_angle_deg)) * min(1.0, dist / op.push_band_m)
-    if prog.lifting:
-        push = 0.0  # lifting straight up beside the face, not over the object
-    sgn = 1.0 if not inside else -1.0
-    d_xy = tang - sgn * push * n_out
-    d_xy = d_xy / np.linalg.norm(d_xy) * v
-    vz = float(np.clip(op.height_gain_1_s * (phase.z_aim_m - p[2]), -v, v))
-    if prog.lifting:
-        vz = 0.5 * v
-    lin = np.r_[d_xy, vz]
-    return np.r_[lin - np.cross(w, r), w], False  # flange velocity = tool's − ω × r
 
 
 @dataclass(frozen=True)
@@ -426,6 +338,7 @@ def run(
     dt = cfg.dt_s
     n_steps = 0
     lag = int(round(op.give_up_s / dt))
+    lobes = finger_lobes(model, tool) if op.face_finger else None
 
     def close(phase: Phase, status: str, t_end: float) -> None:
         phases.append(
@@ -446,7 +359,7 @@ def run(
     while prog.index < len(script.phases) and t < t_max:
         phase = script.phases[prog.index]
         pose = ee_pose(model, q)
-        twist, done = operator_twist(phase, pose, op, prog, tool)
+        twist, done = operator_twist(phase, pose, op, prog, tool, lobes)
         status = "completed" if done else ""
         if not done and t - prog.t_start > phase.nominal_s * op.timeout_factor:
             status = "timed out"
@@ -458,7 +371,12 @@ def run(
                 op.give_up_m, STOP_SPEED_FRACTION * op.speed_m_s * op.give_up_s
             ):
                 status = "stalled"
-        if status in ("timed out", "stalled") and len(rec["ee"]) > lag:
+        if not status and prog.since_best * op.dt_s > op.abandon_s:
+            status = (
+                f"abandoned (progress under {op.abandon_m * 100:.0f} cm in "
+                f"{op.abandon_s:.0f} s)"
+            )
+        if status and status != "completed" and len(rec["ee"]) > lag:
             # held off by an obstacle: near it and (almost) not moving for give_up_s
             near = float(np.median(rec["ma"][-lag:])) < clearance + cfg.stop_band_m
             crept = np.linalg.norm(rec["ee"][-1] - rec["ee"][-lag]) / op.give_up_s

@@ -47,6 +47,14 @@ class OperatorConfig:
     """How much the operator pushes into the object while moving along it."""
     aim_inset_m: float = 0.01
     """The operator aims this far inside the object's footprint (metres)."""
+    normal_gain_1_s: float = 3.0
+    """Feedback gain (1/s) on the tool point's distance from the contour it follows
+    (the offset contour): the inward push is this times the distance error, up to
+    push_angle_deg (the thesis demo keeps the effector at a constant small distance
+    from the object's virtual contour)."""
+    press_m: float = 0.003
+    """The operator aims this far inside the offset contour, so the hand stays in
+    touch with the clearance wherever the hand is as wide as the tool radius."""
     push_band_m: float = 0.03
     """Off the aim path by less than this, the inward push fades (no chatter in free
     gaps of the combined contour)."""
@@ -81,6 +89,19 @@ class OperatorConfig:
     not follow (a stalled or stopped controller)."""
     give_up_m: float = 0.01
     """Least tool motion over give_up_s that counts as progress."""
+    abandon_s: float = 12.0
+    """A phase whose progress (contour: along the contour; transit: toward its via
+    point) has not grown by abandon_m in this long is abandoned, with its reason
+    recorded, and the script goes on (the tool may be moving, e.g. circling)."""
+    abandon_m: float = 0.02
+    """Least progress over abandon_s (m)."""
+    return_m: float = 0.1
+    """A tool point more than this outside the contour it should follow heads
+    straight back to it (until within half of it) instead of along it (m)."""
+    face_finger: bool = True
+    """In contour phases turn the closed hand about its axis so that a finger, the
+    hand's widest part, faces the contour (constant tool-point distance); False: hold
+    the yaw with the tool x axis radial."""
     sample_step_m: float = 0.03
     """Contour samples checked by IK every this far along the offset contour (m)."""
     approach_margin_m: float = 0.015
@@ -94,8 +115,9 @@ class OperatorConfig:
     """A contour sample where the hand, on the contour, comes closer than clearance −
     this to *another* object does not count as reachable: the hand does not fit
     there (listed as skipped, with the neighbour's hull)."""
-    min_arc_m: float = 0.06
-    """Reachable stretches shorter than this are not worth an approach (listed)."""
+    min_arc_m: float = 0.02
+    """Reachable stretches shorter than this (a single contour sample) are not
+    followed (listed)."""
     via_pull_step_m: float = 0.04
     """A via point the arm cannot reach is pulled toward the base in these steps..."""
     via_pull_max_m: float = 0.24
@@ -103,10 +125,6 @@ class OperatorConfig:
     transit_radius_m: float = 0.45
     """A transit the arm cannot make straight goes through a via point this far from
     the base axis (m), at the mid bearing (where the JACO reaches highest)."""
-    start_search_frac: float = 0.8
-    """The start of an open arc is searched in its first this fraction (its end in
-    its last), a closed contour's start anywhere, nearest the preferred side first;
-    what lies before the start or after the end is not followed."""
 
 
 @dataclass(frozen=True)
@@ -130,8 +148,12 @@ class Phase:
     kind "goto": via point `target` (3,) with the hand tilted by `tilt_rad`.
     kind "contour": follow the CCW polygon `aim` (k, 2) at height `z_aim_m` from
     arc parameter `s_start_m` over `length_m` of it (perimeter(aim) for a closed
-    contour); `s_samples`/`tilt_samples` give the hand tilt along it; `arc_m` is the
-    tool path length of the arc (offset contour), `contour` its contour's name.
+    contour), counter-clockwise (`direction` 1) or clockwise (-1);
+    `s_samples`/`tilt_samples` give the hand tilt along it; `arc_m` is the tool path
+    length of the arc (offset contour) the phase adds to the contour followed (0 for a
+    leg back over a stretch already followed), `contour` its contour's name;
+    `footprint` (k, 2) the contour's CCW polygon and `offset_m` the tool path's
+    distance from it (clearance + tool radius).
     nominal_s: expected duration.
     """
 
@@ -149,6 +171,9 @@ class Phase:
     arc_m: float = 0.0
     contour: str = ""
     object: int = -1
+    direction: int = 1
+    footprint: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    offset_m: float = 0.0
 
     @property
     def perimeter_m(self) -> float:  # the name earlier versions used
@@ -244,19 +269,82 @@ def _contour_height(obj: SceneObject, op: OperatorConfig) -> float:
 
 
 @dataclass(frozen=True)
+class _Leg:
+    """One contour phase of an arc: from aim parameter s_start over length (aim
+    polygon), CCW (1) or CW (-1), adding arc_m of tool path to the contour followed."""
+
+    s_start: float
+    length_aim: float
+    direction: int
+    arc_m: float
+    s_samples: np.ndarray
+    tilt_samples: np.ndarray
+    path_m: float  # tool path length of the leg (offset contour)
+
+
+@dataclass(frozen=True)
 class _Arc:
     contour: str
     object: int
     aim: np.ndarray
     z: float
-    start: Waypoint  # via point above the start
+    start: Waypoint  # via point above the entry
     low: Waypoint  # descent target
     end: Waypoint  # via point the lift goes to
-    s_start: float
-    length_aim: float
     arc_m: float
-    s_samples: np.ndarray
-    tilt_samples: np.ndarray
+    legs: tuple[_Leg, ...]
+    footprint: np.ndarray
+
+
+def _leg(s_aim, tilts, sel, length, direction, arc_m, i_from, path_m) -> _Leg:
+    return _Leg(
+        float(s_aim[i_from]),
+        float(length),
+        direction,
+        arc_m,
+        s_aim[sel],
+        tilts[sel],
+        float(path_m),
+    )
+
+
+def _open_legs(b, pts, nrm, qs, tilts, z, idx, k_start, via, s_aim, ds, per_aim):
+    """The legs of an open arc (samples idx, n of them) entered at idx[k_start]:
+    clockwise back to its first sample, then (over the part just followed, adding
+    nothing) counter-clockwise to its last, and back to the lift nearest that end (the
+    entry's own via point is always one). Returns (legs, via point of the lift)."""
+    n = len(idx)
+
+    def span(k0, k1):  # tool path and aim length from sample k0 to k1 > k0
+        return (
+            float(ds[idx[k0:k1]].sum()),
+            float((s_aim[idx[k1]] - s_aim[idx[k0]]) % per_aim),
+        )
+
+    legs = []
+    if k_start > 0:  # back to the first sample, then return to the entry
+        arc, la = span(0, k_start)
+        sel = idx[: k_start + 1]
+        legs.append(_leg(s_aim, tilts, sel, la, -1, arc, idx[k_start], arc))
+        if k_start < n - 1:
+            legs.append(_leg(s_aim, tilts, sel, la, 1, 0.0, idx[0], arc))
+    if k_start < n - 1:
+        arc, la = span(k_start, n - 1)
+        legs.append(_leg(s_aim, tilts, idx[k_start:], la, 1, arc, idx[k_start], arc))
+        k_far, lo, step = n - 1, k_start, -1
+    else:
+        k_far, lo, step = 0, k_start, 1
+    end, k_end = via, k_start
+    for k in range(k_far, lo, step):  # the lift nearest the far end
+        res, _ = b.approach(pts, nrm, qs, tilts, int(idx[k]), z, True)
+        if res is not None:
+            end, k_end = res[1], k
+            break
+    if k_end != k_far:  # back from the far end to the lift (adds nothing)
+        k0, k1 = sorted((k_end, k_far))
+        back, la = span(k0, k1)
+        legs.append(_leg(s_aim, tilts, idx[k0 : k1 + 1], la, step, 0.0, idx[k_far], back))
+    return legs, end
 
 
 def _outward_normals(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -386,13 +474,12 @@ def build_script(
             if closed:
                 pref = preferred_start_xy(poly, offset)
                 i_pref = int(np.argmin(np.linalg.norm(pts - pref, axis=1)))
-                order = [(i_pref + k) % m for k in range(m)]
                 # alternate around the preferred side, nearest first
                 order = sorted(
-                    order, key=lambda j: min((j - i_pref) % m, (i_pref - j) % m)
+                    range(m), key=lambda j: min((j - i_pref) % m, (i_pref - j) % m)
                 )
-            else:
-                order = list(idx[: max(1, int(n * op.start_search_frac))])
+            else:  # the entry nearest the arc's start, anywhere in it
+                order = list(idx)
             found, why = None, "no candidate"
             for i in order:
                 res, why = b.approach(pts, nrm, qs, tilts, i, z)
@@ -400,64 +487,20 @@ def build_script(
                     found = (i, *res)
                     break
             if found is None:
-                skip(name, obj, arc_len, f"no clear approach ({why})")
+                skip(name, obj, arc_len, f"no clear approach anywhere along it ({why})")
                 continue
             i_start, low, via = found
             k_start = int(np.flatnonzero(idx == i_start)[0])
             if closed:
-                end, k_end = via, k_start + m
-                s_len = per_aim
+                full = float(ds.sum())
+                legs = [_leg(s_aim, tilts, np.arange(m), per_aim, 1, full, i_start, full)]
+                end = via
             else:
-                end = None
-                k_min = max(k_start + 1, n - 1 - int(n * op.start_search_frac))
-                for k_end in range(n - 1, k_min - 1, -1):
-                    res, why = b.approach(pts, nrm, qs, tilts, int(idx[k_end]), z, True)
-                    if res is not None:
-                        end = res[1]
-                        break
-                if end is None or k_end <= k_start:
-                    skip(name, obj, arc_len, f"no clear lift from the arc's end ({why})")
-                    continue
-                s_len = (s_aim[idx[k_end]] - s_aim[i_start]) % per_aim
-            if closed:
-                sel, arc_m = np.arange(m), float(ds.sum())
-            else:
-                sel = idx[k_start : k_end + 1]
-                arc_m = float(ds[sel[:-1]].sum())
-                before, after = (
-                    float(ds[idx[:k_start]].sum()),
-                    float(ds[idx[k_end:-1]].sum()),
+                legs, end = _open_legs(
+                    b, pts, nrm, qs, tilts, z, idx, k_start, via, s_aim, ds, per_aim
                 )
-                if before > 0:
-                    skip(
-                        name,
-                        obj,
-                        before,
-                        "reachable, but no clear approach before "
-                        "the arc's start (the hand does not fit there)",
-                    )
-                if after > 0:
-                    skip(
-                        name,
-                        obj,
-                        after,
-                        "reachable, but no clear lift after the arc's end",
-                    )
             arcs.append(
-                _Arc(
-                    name,
-                    obj,
-                    aim,
-                    z,
-                    via,
-                    low,
-                    end,
-                    float(s_aim[i_start]),
-                    float(s_len),
-                    arc_m,
-                    s_aim[sel],
-                    tilts[sel],
-                )
+                _Arc(name, obj, aim, z, via, low, end, arc_len, tuple(legs), poly)
             )
     if not arcs:
         why = "; ".join(f"{s['contour']}: {s['reason']}" for s in skipped[:4])
@@ -494,23 +537,28 @@ def build_script(
             goto(f"transit-{k}", a.start)
         k = len(kept)
         goto(f"descend-{k}", a.low)
-        suffix = "" if a.length_aim >= perimeter(a.aim) - 1e-9 else f"-arc{k}"
-        out.append(
-            Phase(
-                f"contour-{a.contour}{suffix}",
-                "contour",
-                aim=a.aim,
-                z_aim_m=a.z,
-                nominal_s=a.arc_m / v + 2.0,
-                length_m=a.length_aim,
-                s_start_m=a.s_start,
-                s_samples=a.s_samples,
-                tilt_samples=a.tilt_samples,
-                arc_m=a.arc_m,
-                contour=a.contour,
-                object=a.object,
+        full = len(a.legs) == 1 and a.legs[0].length_aim >= perimeter(a.aim) - 1e-9
+        for j, leg in enumerate(a.legs):
+            suffix = "" if full else f"-arc{k}" + (f".{j}" if len(a.legs) > 1 else "")
+            out.append(
+                Phase(
+                    f"contour-{a.contour}{suffix}",
+                    "contour",
+                    aim=a.aim,
+                    z_aim_m=a.z,
+                    nominal_s=leg.path_m / v + 2.0,
+                    length_m=leg.length_aim,
+                    s_start_m=leg.s_start,
+                    s_samples=leg.s_samples,
+                    tilt_samples=leg.tilt_samples,
+                    arc_m=leg.arc_m,
+                    contour=a.contour,
+                    object=a.object,
+                    direction=leg.direction,
+                    footprint=a.footprint,
+                    offset_m=offset,
+                )
             )
-        )
         here = a.end.p
         kept.append(a)
     q_start = kept[0].start.q
