@@ -8,7 +8,9 @@ ZeroMQ round trip.
   box and the bottle, seeded), with the Kinect noise model; the self-filter uses the
   model's capsules (padding 1 cm, scale 1). recall = arm pixels removed / arm pixels
   with depth; false_removal = object (box, bottle) pixels removed / object pixels;
-  ms = median time of `self_filter_mask` on a 640x480 frame.
+  ms = median time of `self_filter_mask` on a 640x480 frame. `self_filter_mesh_*`: the
+  same for the URDF-mesh filter (`live.meshfilter`: each link mesh's convex hull,
+  padded 1 cm).
 - fps, latency_*, dropped, arm_phantoms: `run_live` over processes (read/filter |
   segment | publish) on the moving box-bottle scene with the arm in view, frames
   pre-rendered and played at 30 Hz in real time (the simulator's rendering is not the
@@ -65,8 +67,12 @@ def _self_filter(n_frames: int, seed: int) -> dict:
             qs.append(start_configuration(model, t))
         except ValueError:
             continue
+    from kinect2hull.live.meshfilter import MeshSelfFilter
+
+    meshes = MeshSelfFilter(robot, "jaco")
     arm_n = arm_hit = obj_n = obj_hit = 0
-    ms = []
+    m_arm = m_obj = 0
+    ms, mesh_ms = [], []
     n_obj = len(scene.scene.objects)
     for k, q in enumerate(qs):
         r = scene.render(0.0, q, np.random.default_rng([seed, k]))
@@ -76,16 +82,25 @@ def _self_filter(n_frames: int, seed: int) -> dict:
         t0 = time.perf_counter()
         m = self_filter_mask(z, r.camera, segs, rad)
         ms.append(1e3 * (time.perf_counter() - t0))
+        meshes.mask(z, r.camera, q)  # warm
+        t0 = time.perf_counter()
+        mm = meshes.mask(z, r.camera, q)
+        mesh_ms.append(1e3 * (time.perf_counter() - t0))
         arm = (r.hit_id == ARM_ID) & (z > 0)
         obj = (r.hit_id >= 0) & (r.hit_id < n_obj) & (z > 0)
         arm_n += int(arm.sum())
         arm_hit += int((m & arm).sum())
         obj_n += int(obj.sum())
         obj_hit += int((m & obj).sum())
+        m_arm += int((mm & arm).sum())
+        m_obj += int((mm & obj).sum())
     return {
         "self_filter_recall": round(arm_hit / max(arm_n, 1), 5),
         "self_filter_false_removal": round(obj_hit / max(obj_n, 1), 5),
         "self_filter_ms": round(float(np.median(ms)), 3),
+        "self_filter_mesh_recall": round(m_arm / max(arm_n, 1), 5),
+        "self_filter_mesh_false_removal": round(m_obj / max(obj_n, 1), 5),
+        "self_filter_mesh_ms": round(float(np.median(mesh_ms)), 3),
         "self_filter_frames": len(qs),
         "self_filter_arm_pixels": arm_n,
         "self_filter_object_pixels": obj_n,

@@ -25,6 +25,10 @@ _CONTROLLERS = ("sliding", "spring-damper", "servo")
               help="Self-filter padding (MoveIt's default).")  # fmt: skip
 @click.option("--scale", type=float, default=1.0, show_default=True,
               help="Self-filter scale (MoveIt's default).")  # fmt: skip
+@click.option("--self-filter", "sf_geometry", type=click.Choice(("capsules", "meshes")),
+              default="capsules", show_default=True,
+              help="Self-filter geometry: the link capsules, or the URDF link meshes "
+                   "(padded bounding polytopes; robots with URDF meshes).")  # fmt: skip
 @click.option("--rate", type=float, default=1.0, show_default=True,
               help="Playback speed of recordings (2 = twice real time, 0 = no "
                    "waiting).")  # fmt: skip
@@ -61,7 +65,8 @@ _CONTROLLERS = ("sliding", "spring-damper", "servo")
 @click.option("--short", is_flag=True,
               help="Closed loop: only the first contour.")  # fmt: skip
 @click.pass_context
-def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale, rate,
+def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
+             sf_geometry, rate,
              fps, duration_s, max_frames, camera_json, publish, out_dir, inline,
              prerender, replay_ctl, replay_out, no_gif, latency_ms, max_time_s,
              short):  # fmt: skip
@@ -80,7 +85,7 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
     if replay_ctl is not None or replay_out is not None:
         return _closed_loop(ctx, synthetic, robot, replay_ctl, replay_out, padding_m,
                             scale, fps, latency_ms, max_time_s, short,
-                            gif=not no_gif)  # fmt: skip
+                            gif=not no_gif, geometry=sf_geometry)  # fmt: skip
     if (source is None) == (synthetic is None):
         raise ConfigError("live: give a SOURCE or --synthetic NAME (one of them)")
     if source is not None and source.startswith("camera:"):
@@ -100,8 +105,8 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
                       rate=rate, fps=fps, duration_s=duration_s, max_frames=max_frames,
                       q=q, robot=robot, base_xyz=base, camera_json=camera_json,
                       seed=seed, prerender=prerender)  # fmt: skip
-    cfg = LiveConfig(selffilter=SelfFilterConfig(padding_m=padding_m, scale=scale),
-                     seed=seed)  # fmt: skip
+    sf = SelfFilterConfig(padding_m=padding_m, scale=scale, geometry=sf_geometry)
+    cfg = LiveConfig(selffilter=sf, seed=seed)
     summary = run_live(spec, cfg, publish=publish, out_dir=out_dir,
                        processes=not inline)  # fmt: skip
     if summary["errors"]:
@@ -120,7 +125,8 @@ def live_cmd(ctx, source, synthetic, robot, q_text, base_text, padding_m, scale,
 
 
 def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
-                 latency_ms, max_time_s, short, gif=True):  # fmt: skip
+                 latency_ms, max_time_s, short, gif=True,
+                 geometry="capsules"):  # fmt: skip
     from ..errors import ConfigError
 
     if controller is None or out is None:
@@ -138,8 +144,9 @@ def _closed_loop(ctx, synthetic, robot, controller, out, padding_m, scale, fps,
     cfg = ClosedLoopConfig(controller=controller, fps=fps, latency_s=latency_ms / 1e3,
                            max_time_s=max_time_s, phases="first" if short else "full",
                            scene=scene)  # fmt: skip
-    live_cfg = LiveConfig(selffilter=SelfFilterConfig(padding_m=padding_m, scale=scale),
-                          seed=seed)  # fmt: skip
+    sf = SelfFilterConfig(padding_m=padding_m, scale=scale, geometry=geometry,
+                          fingers_rad=CLOSED_FINGERS_RAD)  # fmt: skip
+    live_cfg = LiveConfig(selffilter=sf, seed=seed)
     run = run_closed_loop(cfg, live_cfg, seed)
     written = write_closed_loop(out, run, gif=gif)
     m = run.metrics

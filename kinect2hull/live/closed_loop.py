@@ -108,7 +108,7 @@ def run_closed_loop(
 
     rcfg = ReplayConfig()
     model = demo_model(rcfg)
-    view = RobotInView(model)  # self-filter with the closed hand's capsules
+    view = RobotInView(model, "jaco")  # self-filter: the closed hand's geometry
     scene = LiveScene(cfg.scene, robot=view)
     rng = np.random.default_rng(seed)
     dt = rcfg.dt_s

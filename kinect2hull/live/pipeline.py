@@ -170,7 +170,7 @@ def prepare(
     """Stage 1 on one Frame (see the module doc). `robot`: RobotInView or None."""
     from ..filters import filter_cloud, flying_pixel_mask, range_mask
     from ..ingest import Cloud, depth_to_m, world_rays
-    from .selffilter import self_filter_mask
+    from .selffilter import robot_mask as robot_mask_of
 
     t0 = time.perf_counter()
     tm: dict[str, float] = {}
@@ -203,8 +203,7 @@ def prepare(
                 f"frame {frame.seq}: the robot self-filter needs the joint state "
                 "(give --q, or a joint_states.csv beside the recording)"
             )
-        segs, rad = robot.capsules_world(frame.q)
-        robot_mask = self_filter_mask(z, cam, segs, rad, cfg.selffilter)
+        robot_mask = robot_mask_of(z, cam, robot, frame.q, cfg.selffilter)
         good &= ~robot_mask
     t2 = time.perf_counter()
     tm["self_filter_ms"] = 1e3 * (t2 - t1)

@@ -139,6 +139,70 @@ def _incidence(nrm: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", nrm, unit)), 0.0, 1.0))
 
 
+def load_arm_meshes(robot_name: str, robots_dir: str | None, detail: str = "hull"):
+    """(chain, spec, [(link, origin, vertices, faces)]) of the robot's URDF collision
+    meshes (`detail` "hull": each mesh's convex hull, "full": as is), or None (with a
+    warning) when the robot has no URDF meshes under `robots_dir`."""
+    spec = _MESH_ROBOTS.get(robot_name)
+    root = Path(robots_dir) if robots_dir else default_robots_dir()
+    if spec is None or not (root / spec[0]).is_file():
+        log.warning(
+            "no URDF meshes for %s under %s; using the arm's capsules (set "
+            "KINECT2HULL_ROBOTS)",
+            robot_name,
+            root,
+        )
+        return None
+    import trimesh
+
+    from ..exchange.urdf_chain import read_urdf
+
+    chain = read_urdf(root / spec[0])
+    meshes = []
+    for m in chain.collision_meshes:
+        stem = os.path.splitext(os.path.basename(m.filename))[0]
+        cand = [p for p in (root / spec[1]).iterdir() if p.stem == stem]
+        if not cand:
+            raise ConfigError(f"{root / spec[1]}: no mesh file for {m.filename}")
+        tm = trimesh.load(cand[0], force="mesh")
+        if detail == "hull":
+            tm = tm.convex_hull
+        v = np.asarray(tm.vertices, dtype=np.float64) * m.scale
+        meshes.append((m.link, m.origin, v, np.asarray(tm.faces, dtype=np.int32)))
+    return chain, spec, meshes
+
+
+def arm_mesh_poses(arm, q, base2world: np.ndarray, fingers_rad=(0.0, 0.0)) -> list:
+    """(4, 4) mesh -> world pose of every mesh of `arm` (`load_arm_meshes`) at the arm
+    joints q, the JACO's fingers at `fingers_rad` (proximal, tip)."""
+    from ..errors import DataError
+    from ..exchange.urdf_chain import joint_motion
+
+    chain, spec, meshes = arm
+    values = dict(zip(spec[3], np.asarray(q, dtype=np.float64), strict=True))
+    for i in (1, 2, 3):  # the JACO's three fingers (other robots have no such joints)
+        values[f"j2n6s300_joint_finger_{i}"] = fingers_rad[0]
+        values[f"j2n6s300_joint_finger_tip_{i}"] = fingers_rad[1]
+    by_child = {j.child: j for j in chain.joints}
+    # each link's pose once, from its parent's (as urdf_chain.link_transform composes)
+    cache: dict[str, np.ndarray] = {spec[2]: np.asarray(base2world, dtype=np.float64)}
+
+    def pose(link: str) -> np.ndarray:
+        t = cache.get(link)
+        if t is None:
+            joint = by_child.get(link)
+            if joint is None:
+                raise DataError(f"URDF {chain.name}: link {link!r} is not below "
+                                f"{spec[2]!r}")  # fmt: skip
+            t = pose(joint.parent) @ joint.origin
+            if joint.type != "fixed":
+                t = t @ joint_motion(joint, float(values.get(joint.name, 0.0)))
+            cache[link] = t
+        return t
+
+    return [pose(link) @ origin for link, origin, _, _ in meshes]
+
+
 class LiveScene:
     """Renders the synthetic scene at time t with the arm at joint values q.
 
@@ -203,33 +267,7 @@ class LiveScene:
     def _load_arm(self, robot_name: str):
         if self.cfg.arm_detail == "capsules":
             return None
-        spec = _MESH_ROBOTS.get(robot_name)
-        root = Path(self.cfg.robots_dir) if self.cfg.robots_dir else default_robots_dir()
-        if spec is None or not (root / spec[0]).is_file():
-            log.warning(
-                "live scene: no URDF meshes for %s under %s; drawing the arm as its "
-                "capsules (set KINECT2HULL_ROBOTS)",
-                robot_name,
-                root,
-            )
-            return None
-        import trimesh
-
-        from ..exchange.urdf_chain import read_urdf
-
-        chain = read_urdf(root / spec[0])
-        meshes = []
-        for m in chain.collision_meshes:
-            stem = os.path.splitext(os.path.basename(m.filename))[0]
-            cand = [p for p in (root / spec[1]).iterdir() if p.stem == stem]
-            if not cand:
-                raise ConfigError(f"{root / spec[1]}: no mesh file for {m.filename}")
-            tm = trimesh.load(cand[0], force="mesh")
-            if self.cfg.arm_detail == "hull":
-                tm = tm.convex_hull
-            v = np.asarray(tm.vertices, dtype=np.float64) * m.scale
-            meshes.append((m.link, m.origin, v, np.asarray(tm.faces, dtype=np.int32)))
-        return chain, spec, meshes
+        return load_arm_meshes(robot_name, self.cfg.robots_dir, self.cfg.arm_detail)
 
     def object_pose(self, k: int, t_s: float) -> np.ndarray:
         """(4, 4) pose of scene object k at time t_s (object -> world)."""
@@ -260,22 +298,12 @@ class LiveScene:
         return out
 
     def _arm_world(self, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        from ..exchange.urdf_chain import link_transform
-
-        chain, spec, meshes = self._arm_meshes
-        values = dict(zip(spec[3], np.asarray(q, dtype=np.float64), strict=True))
-        for i in (1, 2, 3):  # the JACO's three fingers (other robots have no such joints)
-            values[f"j2n6s300_joint_finger_{i}"] = self.cfg.fingers_rad[0]
-            values[f"j2n6s300_joint_finger_tip_{i}"] = self.cfg.fingers_rad[1]
-        b2w = self.robot.model.base_transform
-        cache: dict[str, np.ndarray] = {}
-        out = []
-        for link, origin, v, f in meshes:
-            if link not in cache:
-                cache[link] = b2w @ link_transform(chain, spec[2], link, values)
-            t = cache[link] @ origin
-            out.append((v @ t[:3, :3].T + t[:3, 3], f))
-        return out
+        poses = arm_mesh_poses(self._arm_meshes, q, self.robot.model.base_transform,
+                               self.cfg.fingers_rad)  # fmt: skip
+        return [
+            (v @ t[:3, :3].T + t[:3, 3], f)
+            for t, (_, _, v, f) in zip(poses, self._arm_meshes[2], strict=True)
+        ]
 
     # ------------------------------------------------------------------ render
     def render(

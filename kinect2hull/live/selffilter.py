@@ -46,8 +46,18 @@ class SelfFilterConfig:
     JACO, the shadow rule removed up to 10 % of an object's pixels behind the hand
     (bench/live.py). Mixed pixels at the arm's silhouette go with the flying-pixel
     filter instead."""
+    geometry: str = "capsules"
+    """"capsules" (the model's link capsules) or "meshes" (the URDF link meshes,
+    `live.meshfilter`; robots with URDF meshes only)."""
+    fingers_rad: tuple[float, float] = (0.0, 0.0)
+    """Finger joints (proximal, tip) for the meshes of a JACO hand (the arm's joint
+    state has 6 values)."""
 
     def __post_init__(self) -> None:
+        if self.geometry not in ("capsules", "meshes"):
+            raise ConfigError(
+                f"self-filter geometry: expected capsules|meshes, got {self.geometry!r}"
+            )
         if not (np.isfinite(self.padding_m) and self.padding_m >= 0):
             raise ConfigError(
                 f"self-filter padding_m: must be >= 0, got {self.padding_m}"
@@ -61,18 +71,46 @@ class RobotInView:
     """A robot model placed in the world: `model` with its base at `base2world`."""
 
     model: RobotModel
+    name: str | None = None
+    """The robot's name (`named`): where its URDF meshes are found."""
 
     @classmethod
     def named(cls, name: str, base2world: Any = None) -> RobotInView:
         model = get_robot(name)
         if base2world is not None:
             model = with_base(model, np.asarray(base2world, dtype=np.float64))
-        return cls(model)
+        return cls(model, name)
 
     def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """((k, 2, 3) segment ends, (k,) radii), world frame, metres, at joints q."""
         geo = collision_geometry(self.model, np.asarray(q, dtype=np.float64))
         return geo.capsules, geo.radii
+
+
+_MESH_FILTERS: dict[tuple, Any] = {}
+
+
+def robot_mask(depth_m, camera: Camera, robot: RobotInView, q,
+               cfg: SelfFilterConfig) -> np.ndarray:  # fmt: skip
+    """(h, w) bool robot pixels at joints q with the configured geometry (the mesh
+    filter is built once per robot and config)."""
+    if cfg.geometry == "meshes":
+        from .meshfilter import MeshSelfFilter
+
+        key = (id(robot), cfg)
+        hit = _MESH_FILTERS.get(key)
+        if hit is None or hit[0] is not robot:
+            if robot.name is None:
+                raise ConfigError("self-filter meshes: the robot has no name (use "
+                                  "RobotInView.named)")  # fmt: skip
+            if len(_MESH_FILTERS) > 4:
+                _MESH_FILTERS.clear()
+            hit = (robot, MeshSelfFilter(robot, robot.name, cfg,
+                                         fingers_rad=cfg.fingers_rad))  # fmt: skip
+            _MESH_FILTERS[key] = hit
+        return hit[1].mask(depth_m, camera, q)
+    segs, rad = robot.capsules_world(q)
+    return self_filter_mask(depth_m, camera, segs, rad, cfg)
 
 
 def padded(
