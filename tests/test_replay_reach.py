@@ -19,8 +19,9 @@ from kinect2hull.robots import jaco as jaco_mod
 from kinect2hull.robots.ik import ReachConfig, tool_pose
 from kinect2hull.robots.jaco_hand import TOOL_POINT_M
 from kinect2hull.sim import replay as sim
+from kinect2hull.sim.arcs import open_legs
 from kinect2hull.sim.reach import Planner, Waypoint, cyclic_runs, offset_contour
-from kinect2hull.sim.replay_script import _open_legs, preferred_start_xy
+from kinect2hull.sim.replay_script import preferred_start_xy
 
 URDF = read_urdf(
     Path(__file__).parent
@@ -186,7 +187,7 @@ def test_open_arc_entered_mid_way_is_followed_both_ways():
     b = _FakeApproaches({int(i) for i in idx[:5]}, {int(i) for i in idx[8:]})
     k_entry = 5
     via = Waypoint(np.r_[pts[idx[k_entry]], 0.1], np.zeros(6), 0.0)
-    legs, end = _open_legs(b, pts, None, None, np.zeros(m), 0.05, idx, k_entry, via,
+    legs, end = open_legs(b, pts, None, None, np.zeros(m), 0.05, idx, k_entry, via,
                            s_aim, ds, per)  # fmt: skip
     assert [leg.direction for leg in legs] == [-1, 1, 1, -1]
     assert legs[0].s_start == pytest.approx(s_aim[idx[k_entry]])

@@ -30,6 +30,7 @@ from ..control import HalfSpace, table
 from ..hulls import Hull
 from ..robots import RobotModel
 from ..robots.ik import ReachConfig
+from .arcs import Arc, make_leg, open_legs
 from .reach import Approaches, Planner, Waypoint, cyclic_runs, offset_contour
 
 #: Beyond this distance from the base axis the JACO's reach only shrinks outward: a
@@ -268,85 +269,6 @@ def _contour_height(obj: SceneObject, op: OperatorConfig) -> float:
     return max(op.contour_height_frac * obj.top_m, op.contour_height_min_m)
 
 
-@dataclass(frozen=True)
-class _Leg:
-    """One contour phase of an arc: from aim parameter s_start over length (aim
-    polygon), CCW (1) or CW (-1), adding arc_m of tool path to the contour followed."""
-
-    s_start: float
-    length_aim: float
-    direction: int
-    arc_m: float
-    s_samples: np.ndarray
-    tilt_samples: np.ndarray
-    path_m: float  # tool path length of the leg (offset contour)
-
-
-@dataclass(frozen=True)
-class _Arc:
-    contour: str
-    object: int
-    aim: np.ndarray
-    z: float
-    start: Waypoint  # via point above the entry
-    low: Waypoint  # descent target
-    end: Waypoint  # via point the lift goes to
-    arc_m: float
-    legs: tuple[_Leg, ...]
-    footprint: np.ndarray
-
-
-def _leg(s_aim, tilts, sel, length, direction, arc_m, i_from, path_m) -> _Leg:
-    return _Leg(
-        float(s_aim[i_from]),
-        float(length),
-        direction,
-        arc_m,
-        s_aim[sel],
-        tilts[sel],
-        float(path_m),
-    )
-
-
-def _open_legs(b, pts, nrm, qs, tilts, z, idx, k_start, via, s_aim, ds, per_aim):
-    """The legs of an open arc (samples idx, n of them) entered at idx[k_start]:
-    clockwise back to its first sample, then (over the part just followed, adding
-    nothing) counter-clockwise to its last, and back to the lift nearest that end (the
-    entry's own via point is always one). Returns (legs, via point of the lift)."""
-    n = len(idx)
-
-    def span(k0, k1):  # tool path and aim length from sample k0 to k1 > k0
-        return (
-            float(ds[idx[k0:k1]].sum()),
-            float((s_aim[idx[k1]] - s_aim[idx[k0]]) % per_aim),
-        )
-
-    legs = []
-    if k_start > 0:  # back to the first sample, then return to the entry
-        arc, la = span(0, k_start)
-        sel = idx[: k_start + 1]
-        legs.append(_leg(s_aim, tilts, sel, la, -1, arc, idx[k_start], arc))
-        if k_start < n - 1:
-            legs.append(_leg(s_aim, tilts, sel, la, 1, 0.0, idx[0], arc))
-    if k_start < n - 1:
-        arc, la = span(k_start, n - 1)
-        legs.append(_leg(s_aim, tilts, idx[k_start:], la, 1, arc, idx[k_start], arc))
-        k_far, lo, step = n - 1, k_start, -1
-    else:
-        k_far, lo, step = 0, k_start, 1
-    end, k_end = via, k_start
-    for k in range(k_far, lo, step):  # the lift nearest the far end
-        res, _ = b.approach(pts, nrm, qs, tilts, int(idx[k]), z, True)
-        if res is not None:
-            end, k_end = res[1], k
-            break
-    if k_end != k_far:  # back from the far end to the lift (adds nothing)
-        k0, k1 = sorted((k_end, k_far))
-        back, la = span(k0, k1)
-        legs.append(_leg(s_aim, tilts, idx[k0 : k1 + 1], la, step, 0.0, idx[k_far], back))
-    return legs, end
-
-
 def _outward_normals(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
     out = np.zeros_like(pts)
     for i, p in enumerate(pts):
@@ -396,7 +318,7 @@ def build_script(
         allxy = np.vstack([o.footprint for o in objs])
         contours.append(("all", -1, ccw_hull(allxy), min(c[3] for c in contours)))
     skipped: list[dict] = []
-    arcs: list[_Arc] = []
+    arcs: list[Arc] = []
     reachable: dict[str, float] = {}
 
     def skip(name, obj, arc_m, reason):
@@ -493,22 +415,22 @@ def build_script(
             k_start = int(np.flatnonzero(idx == i_start)[0])
             if closed:
                 full = float(ds.sum())
-                legs = [_leg(s_aim, tilts, np.arange(m), per_aim, 1, full, i_start, full)]
+                legs = [
+                    make_leg(s_aim, tilts, np.arange(m), per_aim, 1, full, i_start, full)
+                ]
                 end = via
             else:
-                legs, end = _open_legs(
+                legs, end = open_legs(
                     b, pts, nrm, qs, tilts, z, idx, k_start, via, s_aim, ds, per_aim
                 )
-            arcs.append(
-                _Arc(name, obj, aim, z, via, low, end, arc_len, tuple(legs), poly)
-            )
+            arcs.append(Arc(name, obj, aim, z, via, low, end, arc_len, tuple(legs), poly))
     if not arcs:
         why = "; ".join(f"{s['contour']}: {s['reason']}" for s in skipped[:4])
         raise ValueError(f"no contour of the hull set can be followed ({why})")
     # the start: the first arc's via point, outside the clearance band of everything
     v = op.speed_m_s
     out: list[Phase] = []
-    kept: list[_Arc] = []
+    kept: list[Arc] = []
     here = arcs[0].start.p
 
     def goto(name: str, w: Waypoint) -> None:
