@@ -81,3 +81,46 @@ def test_shortcuts_give_the_same_objects(renders):
             np.testing.assert_array_equal(ia, ib)
             np.testing.assert_array_equal(pa, pb)
         np.testing.assert_array_equal(a.depth_m, b.depth_m)
+
+
+def test_static_frames_skip_the_filter_and_a_new_object_does_not():
+    """Noise alone: the object filter is skipped and the hulls are those of running it
+    on every frame; a new 3 cm object on the table is found on the frame it appears."""
+    from kinect2hull.live.incremental import IncrementalState
+    from kinect2hull.live.pipeline import segment
+    from kinect2hull.live.static import StaticConfig
+
+    scene = LiveScene(LiveSceneConfig(scenario="box-bottle-static"))
+    renders = [scene.render(k / 30, None, np.random.default_rng([11, k]))
+               for k in range(5)]  # fmt: skip
+    cam = renders[0].camera
+    fast, plain = LiveConfig(), LiveConfig(static=StaticConfig(enabled=False))
+    out = {}
+    for name, cfg in (("fast", fast), ("plain", plain)):
+        ps, ss, res = PrepareState(), IncrementalState(), []
+        for k, r in enumerate(renders):
+            p, ps = prepare(Frame(k, k / 30, 0.0, r.depth_raw, cam), None, ps, cfg)
+            o, ss = segment(p, ss, cfg)
+            res.append((p, o))
+        out[name] = res
+    assert [p.counts["filter_skipped"] for p, _ in out["fast"]] == [False] + [True] * 4
+    assert not any(p.counts["filter_skipped"] for p, _ in out["plain"])
+    for (_, a), (_, b) in zip(out["fast"], out["plain"], strict=True):
+        assert [h.id for h in a.hulls] == [h.id for h in b.hulls]
+        for x, y in zip(a.hulls, b.hulls, strict=True):
+            np.testing.assert_array_equal(x.vertices, y.vertices)
+    # a small box (~12 x 12 px) appears on the table, away from the objects
+    p0, _ = out["fast"][-1]
+    ps_fast = PrepareState()
+    for k, r in enumerate(renders[:2]):
+        _, ps_fast = prepare(Frame(k, k / 30, 0.0, r.depth_raw, cam), None, ps_fast, fast)
+    raw = renders[2].depth_raw.copy()
+    table = renders[2].hit_id == len(scene.scene.objects)  # the table's pixels
+    v, u = np.nonzero(table)
+    c = len(v) // 2
+    patch = (slice(v[c] - 6, v[c] + 6), slice(u[c] - 6, u[c] + 6))
+    assert table[patch].all()
+    raw[patch] = (raw[patch] - 30).astype(raw.dtype)  # 3 cm nearer the camera
+    p_new, _ = prepare(Frame(2, 2 / 30, 0.0, raw, cam), None, ps_fast, fast)
+    assert not p_new.counts["filter_skipped"]
+    assert len(p_new.objects) == len(p0.objects) + 1

@@ -116,6 +116,49 @@ def above_plane_pixels(flat, nr, off, clear):
     return out
 
 
+@njit(cache=True)
+def coherent_changes(z, above, z_ref, above_ref, k_sigma, q_k, enough):
+    """How many pixels changed together with their whole 3x3 neighbourhood between a
+    reference frame and this one (stopping once `enough` are found). A pixel changed
+    when it is above the support in one frame only, or above in both with depths
+    apart by more than k_sigma * sqrt(2) * sigma_z(z) + q(z) (two noisy samples of one
+    surface, `noise.axial_sigma_m` at normal incidence, q the disparity step)."""
+    h, w = z.shape
+    ch = np.zeros((h, w), np.uint8)
+    any_ch = False
+    for v in range(h):
+        for u in range(w):
+            a, b = above[v, u], above_ref[v, u]
+            if a != b:
+                ch[v, u] = 1
+                any_ch = True
+            elif a:
+                zz = z[v, u]
+                dz = zz - 0.4
+                tol = k_sigma * 1.4142135623730951 * (0.0012 + 0.0019 * dz * dz)
+                tol += zz * zz * q_k
+                if abs(zz - z_ref[v, u]) > tol:
+                    ch[v, u] = 1
+                    any_ch = True
+    if not any_ch:
+        return 0
+    n = 0
+    for v in range(1, h - 1):
+        for u in range(1, w - 1):
+            if ch[v, u] == 0:
+                continue
+            full = True
+            for dv in range(-1, 2):
+                for du in range(-1, 2):
+                    if ch[v + dv, u + du] == 0:
+                        full = False
+            if full:
+                n += 1
+                if n >= enough:
+                    return n
+    return n
+
+
 def front_mask(raw: np.ndarray, camera, fcfg) -> tuple[np.ndarray, np.ndarray]:
     """(z (h, w) float64 metres as `depth_to_m`, good (h, w) bool: in range and not a
     flying pixel) for a raw depth image of the camera's size (checked by the caller).

@@ -29,14 +29,15 @@ import numpy as np
 from ..config import FilterConfig
 from ..errors import DataError
 from ..segment import SegmentConfig
+from .crop import cropped_cloud, object_filter_config, plane_rays
 from .incremental import IncrementalConfig, IncrementalState, update
 from .plane import PlaneState, PlaneTrackConfig, track_plane
 from .selffilter import SelfFilterConfig
+from .static import StaticConfig, StaticRef, above_image, camera_key, unchanged
 
 log = logging.getLogger("kinect2hull")
 
 PLANE_GRID_STRIDE = 4  # plane tracking samples every 4th pixel: ~19k points at VGA
-CROP_MAX_SHARE = 0.8  # the object filter runs on the objects' window below this share
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,8 @@ class LiveConfig:
     background_segmentation: bool = True
     """Over processes, segment new and changed objects in a worker (provisional hulls
     meanwhile, live.refine) instead of stalling the segment stage."""
+    static: StaticConfig = field(default_factory=StaticConfig)
+    """Skip the object filter on frames where nothing above the support changed."""
     crop: bool = True
     """Run the object filter on the image window around the object candidates only
     (same result as on the full image, less work)."""
@@ -101,67 +104,8 @@ class LiveResult:
 @dataclass
 class PrepareState:
     plane: PlaneState = field(default_factory=PlaneState)
-
-
-_NR_CACHE: dict[bytes, np.ndarray] = {}
-
-
-def _plane_rays(cam, rays: np.ndarray, plane: np.ndarray) -> np.ndarray:
-    """(h*w,) n.r per pixel ray for the plane normal n, cached while the plane and the
-    camera stay (the tracked plane changes only when re-fitted)."""
-    key = plane.tobytes() + cam.camera2world.tobytes() + bytes(str(rays.shape), "ascii")
-    nr = _NR_CACHE.get(key)
-    if nr is None:
-        nr = rays @ plane[:3]
-        if len(_NR_CACHE) > 4:
-            _NR_CACHE.clear()
-        _NR_CACHE[key] = nr
-    return nr
-
-
-_FC_CACHE: dict[int, tuple] = {}
-
-
-def _object_filter_config(fcfg: FilterConfig) -> FilterConfig:
-    """The batch filter chain without the steps stage 1 already ran (flying pixels,
-    support plane), built once per config (building one validates every field)."""
-    hit = _FC_CACHE.get(id(fcfg))
-    if hit is None or hit[0] is not fcfg:
-        if len(_FC_CACHE) > 4:
-            _FC_CACHE.clear()
-        hit = (fcfg, replace(fcfg, flying_pixels=False, support_plane=False))
-        _FC_CACHE[id(fcfg)] = hit
-    return hit[1]
-
-
-def _cropped_cloud(pts, pix, flat, cam, fc: FilterConfig):
-    """The object candidates as an organised Cloud on the image window around them
-    (a camera with the principal point shifted), or None when the window is most of
-    the image. The window's origin is on the filter's decimation grid and it has a
-    margin of the neighbourhood windows, so the grid nodes, their neighbourhoods and
-    hence the filter's result are those of the full image (tests/test_live_speed.py);
-    the filter just does not walk the empty rest of the image. Pixel indices in the
-    returned cloud are the window's; the caller indexes `pts`/`pix` by position."""
-    from ..camera import Camera
-    from ..ingest import Cloud
-
-    h, w = cam.height, cam.width
-    s = max(int(fc.grid_stride), 1)
-    pad = s * (int(fc.window_px) + 2)
-    v, u = np.divmod(pix, w)
-    v0 = max((int(v.min()) - pad) // s * s, 0)
-    u0 = max((int(u.min()) - pad) // s * s, 0)
-    v1 = min(int(v.max()) + pad + 1, h)
-    u1 = min(int(u.max()) + pad + 1, w)
-    hh, ww = v1 - v0, u1 - u0
-    if hh * ww > CROP_MAX_SHARE * h * w:
-        return None
-    sub = Camera(ww, hh, cam.fx, cam.fy, cam.cx - u0, cam.cy - v0, cam.depth_scale,
-                 cam.depth_trunc_m, cam.camera2world)  # fmt: skip
-    lpix = (v - v0) * ww + (u - u0)
-    zo = np.zeros(hh * ww)
-    zo[lpix] = flat[pix]
-    return Cloud(pts, lpix.astype(np.int64), None, zo.reshape(hh, ww), sub)
+    ref: StaticRef | None = None
+    """The last frame the object filter ran on (`live.static`)."""
 
 
 def prepare(
@@ -227,7 +171,7 @@ def prepare(
     # c + z r (c the optical centre, r the pixel's world ray), so its signed distance
     # is (n.c + d) + z (n.r); only the pixels above are back-projected
     if plane is not None:
-        nr = _plane_rays(cam, rays, plane)
+        nr = plane_rays(cam, rays, plane)
         off = float(plane[:3] @ cam.center_world + plane[3])
         clear = max(fcfg.plane_threshold_m, fcfg.plane_clearance_m)
         if cfg.compiled_front:
@@ -246,9 +190,15 @@ def prepare(
     t3 = time.perf_counter()
     tm["plane_ms"] = 1e3 * (t3 - t2)
     objects: list[tuple[np.ndarray, np.ndarray]] = []
-    if len(pix):
-        fc = _object_filter_config(fcfg)
-        cloud = _cropped_cloud(pts, pix, flat, cam, fc) if cfg.crop else None
+    ref, reused = None, False
+    if cfg.static.enabled and plane is not None:
+        above = above_image(pix, (h, w))
+        if unchanged(state.ref, zs, above, plane, cam, cfg.static):
+            objects, reused = state.ref.objects, True
+            ref = replace(state.ref, age=state.ref.age + 1)
+    if len(pix) and not reused:
+        fc = object_filter_config(fcfg)
+        cloud = cropped_cloud(pts, pix, flat, cam, fc) if cfg.crop else None
         if cloud is None:
             zo = np.zeros(h * w)
             zo[pix] = flat[pix]
@@ -258,19 +208,22 @@ def prepare(
             objects = [(pts[o], pix[o].astype(np.int64)) for o in res.objects]
         except DataError:  # nothing above the table: an empty hull set
             objects = []
+    if cfg.static.enabled and plane is not None and not reused:
+        ref = StaticRef(zs, above, objects, plane, camera_key(cam))
     tm["filter_ms"] = 1e3 * (time.perf_counter() - t3)
     counts = {
         "robot_pixels": 0 if robot_mask is None else int(np.count_nonzero(robot_mask)),
         "plane_refit": bool(refit),
         "plane_fits": pstate.fits,
         "objects": len(objects),
+        "filter_skipped": reused,
     }
     truth = frame.truth if cfg.keep_truth else None
     prep = Prepared(
         frame.seq, frame.stamp_s, frame.wall_s, cam, zs.astype(np.float32), objects,
         plane, robot_mask, frame.q, tm, counts, truth,
     )  # fmt: skip
-    return prep, PrepareState(pstate)
+    return prep, PrepareState(pstate, ref)
 
 
 def segment(
