@@ -15,8 +15,9 @@ ZeroMQ round trip.
   segment | publish) on the moving box-bottle scene with the arm in view, frames
   pre-rendered and played at 30 Hz in real time (the simulator's rendering is not the
   pipeline's cost), `--seconds` long. fps = published hull sets per second; latency =
-  frame delivered -> hull set published; dropped = frames late at the reader + frames
-  that arrived while segmentation was busy.
+  frame captured (its due time) -> hull set published; dropped = frames late at the
+  reader + frames replaced while segmentation was busy; object_updates = how the
+  objects of the published sets were updated (reused, tracked, provisional, ...).
 - pubsub_roundtrip_ms: median of 300 publish -> receive -> decode of a 30-hull set over
   tcp://127.0.0.1 (one process, two sockets).
 - closed_loop_penetrations: `live.closed_loop` for `--closed-loop-s` simulated seconds
