@@ -61,10 +61,21 @@ def provisional_hulls(
     return [h]
 
 
+def _exit_with_parent(parent: int) -> None:
+    import os
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(0)  # the segment stage is gone (killed): do not linger as an orphan
+
+
 def _worker_init() -> None:
     import os
+    import threading
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
     from .pipeline import LiveConfig, warm_up
 
     try:
