@@ -19,7 +19,7 @@ the replay can abandon a phase that no longer advances).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -42,6 +42,8 @@ class Progress:
     best: float = -math.inf  # best progress so far (contour: travelled; goto: -dist)
     since_best: int = 0  # operator cycles since `best` last grew by progress_m
     yaw_prev: float | None = None  # previous hand-yaw target about the tool axis
+    xy_prev: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    tang_prev: np.ndarray = field(default_factory=lambda: np.zeros(2))  # along-dir
 
 
 def finger_lobes(model: RobotModel, tool_local: np.ndarray) -> np.ndarray:
@@ -154,7 +156,10 @@ def operator_twist(
         ds = s_here - prog.s_prev
         ds -= per_aim * round(ds / per_aim)  # unwrap across vertex 0
         prog.travelled += sense * ds
-        prog.rate += 0.02 * (sense * ds / op.dt_s - prog.rate)  # ~0.5 s smoothing
+        # the tool's speed along the direction it was sent (around a corner of the
+        # aim polygon the closest point, and so s, stands still while it moves on)
+        along = float((p[:2] - prog.xy_prev) @ prog.tang_prev)
+        prog.rate += 0.02 * (along / op.dt_s - prog.rate)  # ~0.5 s smoothing
     prog.s_prev = s_here
     # how far outside the contour to follow (the footprint dilated by offset_m)
     off = 0.0
@@ -179,6 +184,7 @@ def operator_twist(
         prog.returning = False
     if prog.returning:
         prog.lifting, prog.rate = False, 0.5 * v
+        prog.xy_prev, prog.tang_prev = p[:2].copy(), -n_out
         lin = np.r_[-n_out * v, vz]
         return np.r_[lin - np.cross(w, r), w], False
     # a person whose hand is stuck in a gap it does not fit lifts it over the
@@ -188,6 +194,7 @@ def operator_twist(
     elif prog.rate > 0.5 * op.speed_m_s:
         prog.lifting = False
     tang = sense * np.array([-n_out[1], n_out[0]])  # CCW for sense 1
+    prog.xy_prev, prog.tang_prev = p[:2].copy(), tang
     push_max = math.tan(math.radians(op.push_angle_deg))
     if len(phase.footprint):  # feedback on the tool point's distance from the contour
         push = float(np.clip(op.normal_gain_1_s * (off + op.press_m) / v, -push_max,
