@@ -97,6 +97,20 @@ def _flying(zr, zmax, zmin, radius, k_sigma, q_k, slope_k):
 
 
 @njit(cache=True)
+def masked_depth(z, good):
+    """(where(good, z, 0) as float64, the same as float32) in one pass."""
+    h, w = z.shape
+    zs = np.zeros((h, w), np.float64)
+    zs32 = np.zeros((h, w), np.float32)
+    for v in range(h):
+        for u in range(w):
+            if good[v, u]:
+                zs[v, u] = z[v, u]
+                zs32[v, u] = np.float32(z[v, u])
+    return zs, zs32
+
+
+@njit(cache=True)
 def above_plane_pixels(flat, nr, off, clear):
     """Flat indices of the pixels with depth whose point c + z r lies more than `clear`
     above the plane: z (n.r) + (n.c + d) > clear, evaluated as the numpy expression

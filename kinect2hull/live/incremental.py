@@ -117,7 +117,8 @@ def _segment_one(
     obj: ObjectCloud, camera, depth_m, plane, scfg: SegmentConfig, seed: int
 ) -> tuple[list[Hull], list[str]]:
     rng = np.random.default_rng([seed, obj.object])
-    dec = decompose_objects_labeled([obj], camera, depth_m, plane, scfg, rng)
+    depth = None if depth_m is None else np.asarray(depth_m, dtype=np.float64)
+    dec = decompose_objects_labeled([obj], camera, depth, plane, scfg, rng)
     return dec.hulls, dec.skipped
 
 

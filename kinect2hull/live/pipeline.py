@@ -151,7 +151,13 @@ def prepare(
         good &= ~robot_mask
     t2 = time.perf_counter()
     tm["self_filter_ms"] = 1e3 * (t2 - t1)
-    zs = np.where(good, z, 0.0)
+    if cfg.compiled_front:
+        from ._front_kernel import masked_depth
+
+        zs, zs32 = masked_depth(z, good)
+    else:
+        zs = np.where(good, z, 0.0)
+        zs32 = zs.astype(np.float32)
     rays = world_rays(cam)
     flat = zs.reshape(-1)
     h, w = zs.shape
@@ -220,7 +226,7 @@ def prepare(
     }
     truth = frame.truth if cfg.keep_truth else None
     prep = Prepared(
-        frame.seq, frame.stamp_s, frame.wall_s, cam, zs.astype(np.float32), objects,
+        frame.seq, frame.stamp_s, frame.wall_s, cam, zs32, objects,
         plane, robot_mask, frame.q, tm, counts, truth,
     )  # fmt: skip
     return prep, PrepareState(pstate, ref)
@@ -236,7 +242,7 @@ def segment(
         state,
         prep.objects,
         prep.camera,
-        prep.depth_m.astype(np.float64),
+        prep.depth_m,  # float32; segmentation reads it as float64 (same values)
         prep.plane,
         prep.robot_mask,
         cfg.segment,

@@ -87,8 +87,7 @@ def _worker_init() -> None:
 def _segment_job(obj, camera, depth32, plane, scfg, seed):
     from .incremental import _segment_one
 
-    depth = None if depth32 is None else depth32.astype(np.float64)
-    return _segment_one(obj, camera, depth, plane, scfg, seed)
+    return _segment_one(obj, camera, depth32, plane, scfg, seed)
 
 
 class Refiner:
