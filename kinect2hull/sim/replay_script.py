@@ -348,7 +348,7 @@ def build_script(
             if far_out:  # farther than an unreachable neighbour at the same height
                 reasons[i] = reasons[i - 1]
                 continue
-            r = planner.reach(np.r_[pts[i], z], q_prev, t_prev)
+            r = planner.reach(np.r_[pts[i], z], q_prev)  # smallest tilt first
             ok[i], qs[i], tilts[i], reasons[i] = r.ok, r.q, r.tilt_rad, r.reason
             q_prev, t_prev = (r.q, r.tilt_rad) if r.ok else (None, None)
             if r.ok and len(others):  # the hand must fit beside the other objects
