@@ -109,14 +109,16 @@ def _self_filter(n_frames: int, seed: int) -> dict:
     }
 
 
-def _stream(seconds: float, rate: float, seed: int) -> dict:
+def _stream(seconds: float, rate: float, seed: int, geometry: str) -> dict:
     from kinect2hull.live.pipeline import LiveConfig
     from kinect2hull.live.run import SourceSpec, run_live
+    from kinect2hull.live.selffilter import SelfFilterConfig
 
     spec = SourceSpec(kind="synthetic", scenario="box-bottle-moving", robot="jaco",
                       duration_s=seconds, rate=rate, prerender=True,
                       seed=seed)  # fmt: skip
-    return run_live(spec, LiveConfig(seed=seed), processes=True)
+    cfg = LiveConfig(seed=seed, selffilter=SelfFilterConfig(geometry=geometry))
+    return run_live(spec, cfg, processes=True)
 
 
 def _closed_loop(seconds: float, seed: int) -> dict:
@@ -167,10 +169,12 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--closed-loop-s", type=float, default=20.0)
+    ap.add_argument("--self-filter", choices=("capsules", "meshes"), default="capsules",
+                    help="self-filter geometry of the stream (fps, latency, phantoms)")
     args = ap.parse_args()
     load0 = os.getloadavg()[0]
     out = _self_filter(args.frames, args.seed)
-    paced = _stream(args.seconds, 1.0, args.seed)
+    paced = _stream(args.seconds, 1.0, args.seed, args.self_filter)
     cl = _closed_loop(args.closed_loop_s, args.seed)
     out.update(
         {
@@ -191,6 +195,7 @@ def main() -> None:
             "closed_loop_simulated_s": cl["simulated_s"],
             "closed_loop_phases": cl["phases"],
             "pubsub_roundtrip_ms": _roundtrip(),
+            "stream_self_filter": args.self_filter,
             "load_average_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],
             "cpu_count": os.cpu_count(),
         }
