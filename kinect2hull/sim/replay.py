@@ -192,8 +192,9 @@ def obstacle_planes(planes: Sequence[Any]) -> tuple[HalfSpace, ...]:
 class PhaseResult:
     """One phase as it ran. status: "completed" | "stopped at contact" (abandoned with
     the arm held near an obstacle, not moving: the controller would not move it
-    along) | "stalled" (not moving elsewhere) | "timed out" | "not started" (the
-    time budget was used up).
+    along) | "stalled" (not moving elsewhere) | "abandoned (...)" (moving, but its
+    progress under abandon_m in abandon_s, e.g. circling) | "timed out" (3x its
+    nominal duration) | "not started" (the time budget was used up).
     travelled_m: progress along the aim polygon (contour phases), length_m its goal."""
 
     name: str

@@ -14,8 +14,9 @@ Keys (metrics.json per controller, see also `kinect2hull.replay_stage`):
   it that the script follows was completed); fraction_of_contour_followed: tool path
   followed / reachable contour length (Script.reachable_m, every contour, followed
   or not).
-- status: "completed" | "stopped at contact" | "stalled" | "timed out" (first phase
-  that was not completed); completion_time_s (None unless completed).
+- status: "completed" | "stopped at contact" | "stalled" | "abandoned (...)" |
+  "timed out" (first phase that was not completed); completion_time_s (None unless
+  completed).
 - tangential_speed_retention, oscillation_per_s, time_sliding_s, stall_time_s,
   joint_limit_margin_rad, min_singular_value, duration_s, path_length_m, phases.
 """
