@@ -263,9 +263,10 @@ def segment(
 
 
 # --------------------------------------------------------------------------- running
-def warm_up(cfg: LiveConfig) -> None:
+def warm_up(cfg: LiveConfig, robot=None) -> None:
     """Run both stages once on a small made-up frame (a table and a box seen from
-    above), so imports, compiled kernels and caches are ready before the first real
+    above; with `robot`, its self-filter at home), so imports, compiled kernels and
+    caches (the URDF meshes of the mesh self-filter) are ready before the first real
     frame; otherwise the first frames of a stream arrive late and are dropped."""
     from ..camera import Camera
     from .sources import Frame
@@ -279,9 +280,10 @@ def warm_up(cfg: LiveConfig) -> None:
     from .selffilter import self_filter_mask
 
     self_filter_mask(z, cam, np.array([[[0.0, 0.0, 0.1], [0.1, 0.0, 0.1]]]), [0.05])
+    q = None if robot is None else robot.model.configuration("home")
     try:
-        prep, _ = prepare(Frame(0, 0.0, time.time(), raw, cam), None, PrepareState(),
-                          replace(cfg, keep_truth=False))  # fmt: skip
+        prep, _ = prepare(Frame(0, 0.0, time.time(), raw, cam, q=q), robot,
+                          PrepareState(), cfg)  # fmt: skip
         segment(prep, IncrementalState(), cfg)
     except DataError:  # a warm-up that finds nothing still loaded everything
         pass
@@ -308,7 +310,7 @@ def run_inline(
     """All stages in this process, frame after frame (tests, single core)."""
     stats = RunStats()
     ps, ss = PrepareState(), IncrementalState()
-    warm_up(cfg)
+    warm_up(cfg, robot)
     for frame in source:
         stats.frames_in += 1
         prep, ps = prepare(frame, robot, ps, cfg)
@@ -354,7 +356,7 @@ def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
     try:
         source = make_source()
         robot = make_robot() if make_robot is not None else None
-        warm_up(cfg)
+        warm_up(cfg, robot)
         ready.wait(120.0)  # the segment stage has started (imports done)
         ps = PrepareState()
         for frame in source:
