@@ -26,7 +26,9 @@ points are split in two by a plane:
   `min_points`, or at `max_pieces` per part.
 
 Every visible point stays in exactly one piece and each piece's hull is built from
-its own points, so coverage is unchanged. Parts are relabelled afterwards in the
+its own points, so every observed point stays covered; hidden true surface between the
+two sides can be lost (on the random tabletops 2 of 43 objects fell below 99 % surface
+coverage, while the median seen-free share went 0.17 -> 0.15: bench/segment.py). Parts are relabelled afterwards in the
 caller's order (centroid height, then size).
 """
 
