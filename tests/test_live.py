@@ -176,17 +176,24 @@ def test_live_records_and_publishes_every_frame(tmp_path):
     assert saved["published"] == 3
 
 
-def test_live_processes_account_for_every_frame(tmp_path):
+@pytest.mark.parametrize("fused", [True, False])
+def test_live_processes_account_for_every_frame(tmp_path, fused):
     from kinect2hull.live.run import SourceSpec, run_live
 
     seq = _sequence(tmp_path, n=4)
     spec = SourceSpec(kind="recorded", path=str(seq), rate=0)
     # a queue of one frame and no waiting: frames are published or counted as dropped
-    s = run_live(spec, replace(LiveConfig(), queue_size=1), processes=True,
-                 timeout_s=300)  # fmt: skip
+    cfg = replace(LiveConfig(), queue_size=1, fused_segment=fused)
+    s = run_live(spec, cfg, processes=True, timeout_s=300)
     assert s["errors"] == []
     assert s["frames_in"] == 4
     assert s["published"] + s["dropped_segment_busy"] == 4 and s["published"] >= 1
+    if fused:  # the segment stage runs in the reader: it takes every frame
+        assert s["published"] == 4
+    # the first frame's objects were new: provisional hulls, refined in the worker
+    # (or not yet, when the stream ended first), never segmented on the frame path
+    u = s["object_updates"]
+    assert u["provisional"] >= 2 and u["segmented"] == 0
 
 
 def test_closed_loop_short_run(tmp_path):

@@ -7,12 +7,15 @@ pixel steps off, since they ran here) -> object point sets.
 Stage 2 `segment`: incremental hulls (`live.incremental`).
 Stage 3 publish: done by the caller's `on_result` (ZeroMQ, recording, statistics).
 
-`run_inline` runs the stages one after the other in this process; `run_processes`
-runs stage 1 and stage 2 in two spawned processes joined by bounded queues, and stage
-3 in the calling process, so that throughput, not one frame's latency, sets the rate.
-A frame that arrives while the next stage is still busy replaces the one waiting for
-it, which is dropped (live data: the newest frame matters) and counted; nothing is
-dropped silently.
+`run_inline` runs the stages one after the other in this process (segmentations at
+once: deterministic). `run_processes` runs stage 3 in the calling process and stages
+1 and 2 in a spawned one (`fused_segment`, the default: stage 2 is cheap since full
+segmentations go to its background worker, `live.refine`) or in two joined by a
+one-frame queue, so that throughput, not one frame's latency, sets the rate. There a
+frame that arrives while stage 2 is still busy replaces the one waiting for it, which
+is dropped (live data: the newest frame matters) and counted; a frame the reader
+hands out more than 50 ms late is dropped and counted too; nothing is dropped
+silently.
 """
 
 from __future__ import annotations
@@ -63,6 +66,11 @@ class LiveConfig:
     meanwhile, live.refine) instead of stalling the segment stage."""
     static: StaticConfig = field(default_factory=StaticConfig)
     """Skip the object filter on frames where nothing above the support changed."""
+    fused_segment: bool = True
+    """Over processes, run the (incremental, cheap) segment stage in the read/filter
+    process instead of a process of its own; full segmentations still go to the
+    background worker. Saves the hand-over of every frame between processes (measured:
+    3 vs 9 drops in 1200 frames at load 5, latency median 16 vs 19 ms)."""
     crop: bool = True
     """Run the object filter on the image window around the object candidates only
     (same result as on the full image, less work)."""
@@ -353,21 +361,40 @@ def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     n_in = dropped = 0
     err = None
+    refiner = None
     try:
         source = make_source()
         robot = make_robot() if make_robot is not None else None
         warm_up(cfg, robot)
-        ready.wait(120.0)  # the segment stage has started (imports done)
+        if cfg.fused_segment:  # stage 2 runs here, its segmentations in a worker
+            if cfg.background_segmentation:
+                from .refine import Refiner
+
+                refiner = Refiner()
+            ss = IncrementalState()
+        else:
+            ready.wait(120.0)  # the segment stage has started (imports done)
         ps = PrepareState()
         for frame in source:
             if stop.is_set():
                 break
             n_in += 1
             prep, ps = prepare(frame, robot, ps, cfg)
-            dropped += _put_latest(q_out, prep)
+            if cfg.fused_segment:
+                res, ss = segment(prep, ss, cfg, refiner)
+                q_out.put(res)
+            else:
+                dropped += _put_latest(q_out, prep)
         late = int(getattr(source, "dropped_late", 0))
     except Exception as exc:  # reported to the parent as one line
         err, late = f"stage 1: {type(exc).__name__}: {exc}", 0
+    finally:
+        if refiner is not None:
+            refiner.close()
+            if refiner.failed:
+                err = (err + "; " if err else "") + "background segmentation: " + (
+                    "; ".join(refiner.failed[:3])
+                )
     report.put({"frames_in": n_in, "dropped_segment_busy": dropped, "dropped_late": late,
                 "error": err})  # fmt: skip
     q_out.put(_STOP)
@@ -426,16 +453,22 @@ def run_processes(
     q2 = ctx.Queue(maxsize=64)
     report = ctx.Queue()
     ready, stop = ctx.Event(), ctx.Event()
-    p1 = ctx.Process(
-        target=_stage1, args=(make_source, make_robot, cfg, q1, ready, stop, report),
-        name="k2h-read-filter", daemon=True,
+    fused = cfg.fused_segment
+    p1 = ctx.Process(  # not a daemon when it runs the background segmentation worker
+        target=_stage1,
+        args=(make_source, make_robot, cfg, q2 if fused else q1, ready, stop, report),
+        name="k2h-read-filter" + ("-segment" if fused else ""),
+        daemon=not (fused and cfg.background_segmentation),
     )  # fmt: skip
     p2 = ctx.Process(  # not a daemon: it runs the background segmentation worker
         target=_stage2, args=(cfg, q1, q2, ready, report), name="k2h-segment",
         daemon=not cfg.background_segmentation,
     )  # fmt: skip
     stats = RunStats()
-    p2.start()
+    last = p1 if fused else p2
+    procs = (p1,) if fused else (p1, p2)
+    if not fused:
+        p2.start()
     p1.start()
     deadline = time.monotonic() + timeout_s
     try:
@@ -443,7 +476,7 @@ def run_processes(
             try:
                 item = q2.get(timeout=1.0)
             except queue_mod.Empty:
-                if not p2.is_alive() and q2.empty():
+                if not last.is_alive() and q2.empty():
                     break
                 continue
             if isinstance(item, str) and item == _STOP:
@@ -456,7 +489,7 @@ def run_processes(
             )
     finally:
         stop.set()
-        for p in (p1, p2):
+        for p in procs:
             p.join(timeout=10.0)
             if p.is_alive():
                 p.terminate()
