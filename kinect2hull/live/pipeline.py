@@ -290,9 +290,11 @@ def warm_up(cfg: LiveConfig, robot=None) -> None:
     self_filter_mask(z, cam, np.array([[[0.0, 0.0, 0.1], [0.1, 0.0, 0.1]]]), [0.05])
     q = None if robot is None else robot.model.configuration("home")
     try:
-        prep, _ = prepare(Frame(0, 0.0, time.time(), raw, cam, q=q), robot,
-                          PrepareState(), cfg)  # fmt: skip
-        segment(prep, IncrementalState(), cfg)
+        f = Frame(0, 0.0, time.time(), raw, cam, q=q)
+        prep, ps = prepare(f, robot, PrepareState(), cfg)
+        _, ss = segment(prep, IncrementalState(), cfg)
+        prep, _ = prepare(replace(f, seq=1), robot, ps, cfg)  # the change test too
+        segment(prep, ss, cfg)
     except DataError:  # a warm-up that finds nothing still loaded everything
         pass
 
