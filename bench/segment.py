@@ -171,6 +171,10 @@ def summarise(frames: list[dict]) -> dict:
         "full_cov_min": round(float(cov.min()), 4),
         "full_cov_median": round(float(np.median(cov)), 4),
         "objects_cov_below_99": int(np.count_nonzero(cov < 0.99)),
+        # the same coverage with the true surface allowed 1 cm outside a hull
+        # (EvalConfig.margin_m): how far the misses are, not only how many
+        "full_cov_1cm_min": round(float(col("coverage_margin").min()), 4),
+        "objects_cov_1cm_below_99": int(np.count_nonzero(col("coverage_margin") < 0.99)),
         "recall_min": round(float(rec.min()), 4),
         "seen_free_max": round(float(free.max()), 4),
         "seen_free_median": round(float(np.median(free)), 4),
