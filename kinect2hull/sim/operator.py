@@ -1,19 +1,21 @@
 """The scripted operator of the contour demo: one joystick twist per cycle.
 
-`operator_twist` behaves like a person with a joystick who sees the hand but does not
-know the exact geometry. It steers a *tool point* (the fingertip centre of the closed
-hand): in a contour phase it aims at the object's footprint shrunk by `aim_inset_m` (a
-little *inside* the object), commanding `v_op` along the contour (counter-clockwise or,
-for a leg back, clockwise) plus an inward push at `push_angle_deg`, and a height hold
-toward `z_aim`. When the tool point is more than `return_m` outside the contour it
-should follow (pushed away, or slid along the edge of the arm's workspace) it heads
-straight back to it instead. It holds the hand pointing down, tilted where the
-script's IK needed it, and (`face_lobes`) turns the closed hand about its axis so that
-one finger, the hand's widest part, faces the contour: the closed hand is three-lobed
-(42-54 mm from its axis), so with a fixed yaw the tool point's distance from the
-contour would vary with the hand's orientation. Transit phases go straight to via
-points. Progress is tracked in `Progress` (best progress and the cycles since it, so
-the replay can abandon a phase that no longer advances).
+`operator_twist` behaves like a person with a joystick who sees the hand and the
+hulls' footprints but does not know the exact geometry. It steers a *tool point* (the
+fingertip centre of the closed hand) along a contour phase's aim polygon (the
+footprint shrunk by `aim_inset_m`) at `v_op`, counter-clockwise or, for a leg back,
+clockwise, with a feedback on the tool point's distance from the offset contour (the
+footprint dilated by clearance + tool radius, the "virtual contour" the thesis demo
+keeps the effector at): it pushes in by `normal_gain_1_s` times the distance error,
+aiming `press_m` inside, up to `push_angle_deg`; the controller keeps the arm out of
+the clearance where the hand is wider than the tool radius. A height hold aims at
+`z_aim`. When the tool point is more than `return_m` outside the offset contour
+(pushed away, or slid along the edge of the workspace) it heads straight back to it.
+It holds the hand pointing down, tilted where the script's IK needed it; with
+`face_lobes` (OperatorConfig.face_finger) it also turns a finger, the closed hand's
+widest part (42-54 mm from its axis), toward the contour. Transit phases go straight
+to via points. `Progress` keeps the best progress and the cycles since, so the replay
+can abandon a phase that no longer advances.
 """
 
 from __future__ import annotations

@@ -10,10 +10,11 @@ tabletop scan. Pure core: no files; `kinect2hull.replay_stage` reads and writes.
 
 The operator (`sim.operator.operator_twist`) behaves like a person with a joystick
 who sees the hand but does not know the exact geometry: it steers a *tool point* (the
-fingertip centre of the closed hand, `ToolConfig`) along the contour, pushing a little
-into the object, heads straight back when it is far from the contour, and turns a
-finger toward the contour. A phase that stops progressing is abandoned with its reason
-and the script goes on. The world frame is the robot base frame (z up, table top z = 0).
+fingertip centre of the closed hand, `ToolConfig`) along the contour, with a feedback
+on its distance from the offset contour that presses a little into it, and heads
+straight back when it is far from the contour. A phase that stops progressing is
+abandoned with its reason and the script goes on. The world frame is the robot base
+frame (z up, table top z = 0).
 """
 
 from __future__ import annotations

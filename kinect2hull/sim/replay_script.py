@@ -99,10 +99,12 @@ class OperatorConfig:
     return_m: float = 0.1
     """A tool point more than this outside the contour it should follow heads
     straight back to it (until within half of it) instead of along it (m)."""
-    face_finger: bool = True
+    face_finger: bool = False
     """In contour phases turn the closed hand about its axis so that a finger, the
-    hand's widest part, faces the contour (constant tool-point distance); False: hold
-    the yaw with the tool x axis radial."""
+    hand's widest part, faces the contour; False (default): hold the yaw with the tool
+    x axis radial. On the dev sweep it keeps the sliding hand in touch more (57 % of
+    the contour time instead of 34 % on seed 107, same ~2 mm error) but makes the
+    spring-damper stall on 8 of 20 layouts (the wrist turning beside the object)."""
     sample_step_m: float = 0.03
     """Contour samples checked by IK every this far along the offset contour (m)."""
     approach_margin_m: float = 0.015
