@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from kinect2hull.camera import Camera
@@ -35,6 +35,7 @@ from kinect2hull.segment import SegmentConfig
 FAST = settings(
     max_examples=30,
     deadline=None,
+    derandomize=True,  # the same examples on every run: CI does not draw new ones
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 
@@ -175,6 +176,7 @@ def test_a_bad_ascii_token_names_its_line(tmp_path, pts, ext, data):
 
 @FAST
 @given(clouds, st.sampled_from([".ply", ".pcd"]), st.integers(-30, 30))
+@example(pts=[(0.0, 0.0, 0.0)], ext=".pcd", cut=-19)  # cut right after "DATA"
 def test_binary_size_faults_are_data_errors(tmp_path, pts, ext, cut):
     p = _write(tmp_path / f"c{ext}", np.array(pts, dtype=np.float64), "binary")
     raw = p.read_bytes()
@@ -239,7 +241,7 @@ OPTS = [
 ]
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(
     st.sampled_from(OPTS),
     st.one_of(

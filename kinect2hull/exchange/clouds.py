@@ -75,6 +75,8 @@ def read_cloud(path: str | Path) -> RawCloud:
         for key in ("FIELDS", "WIDTH", "HEIGHT", "POINTS", "DATA"):
             if key not in head:
                 raise DataError(f"{path}: PCD header lacks {key}")
+            if not head[key]:  # e.g. a file cut off right after the keyword
+                raise DataError(f"{path}: PCD header line {key} has no value")
         fields = [f.lower() for f in head["FIELDS"]]
         if not {"x", "y", "z"} <= set(fields):
             raise DataError(
