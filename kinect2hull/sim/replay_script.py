@@ -102,9 +102,10 @@ class OperatorConfig:
     face_finger: bool = False
     """In contour phases turn the closed hand about its axis so that a finger, the
     hand's widest part, faces the contour; False (default): hold the yaw with the tool
-    x axis radial. On the dev sweep it keeps the sliding hand in touch more (57 % of
-    the contour time instead of 34 % on seed 107, same ~2 mm error) but makes the
-    spring-damper stall on 8 of 20 layouts (the wrist turning beside the object)."""
+    x axis radial. It keeps the sliding hand in touch longer (57 % of the contour time
+    instead of 34 % on dev seed 107, same ~2 mm error), but the spring-damper then
+    stalls beside a single object (dev seed 112; 13 instead of 14 of 20 dev layouts
+    completed)."""
     sample_step_m: float = 0.03
     """Contour samples checked by IK every this far along the offset contour (m)."""
     approach_margin_m: float = 0.015
