@@ -154,12 +154,9 @@ class FreeSpace:
         """
         from . import _clip_kernel as ck
 
-        a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+        a, b, n = _paths(starts, ends, step_m, max_steps)
         if len(a) == 0:
             return b.copy()
-        length = float(np.linalg.norm(b - a, axis=1).max())
-        n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
         plain = owner_id is None or self.raw is None or self.owner is None
         mode = ck.MODE_FREE if plain else (
             ck.MODE_SWEEP if own_part is not None else ck.MODE_OWNER)  # fmt: skip
@@ -202,12 +199,9 @@ class FreeSpace:
     ) -> np.ndarray:
         """`clip` in numpy, every sample of every path at once (the compiled kernel's
         reference, tests/test_freespace.py)."""
-        a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+        a, b, n = _paths(starts, ends, step_m, max_steps)
         if len(a) == 0:
             return b.copy()
-        length = float(np.linalg.norm(b - a, axis=1).max())
-        n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
         t = np.arange(1, n + 1, dtype=np.float64) / n
         keep = np.ones(len(a))
         rows = np.arange(len(a))
@@ -239,6 +233,17 @@ class FreeSpace:
             k[stay] = 0.0
             keep[rows] = k
         return a + keep[:, None] * (b - a)
+
+
+def _paths(starts, ends, step_m: float, max_steps: int):
+    """(a, b, n): the segments as (m, 3) float64 and the samples per segment (one per
+    ~`step_m` of the longest, 1 to `max_steps`)."""
+    a = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+    if len(a) == 0:
+        return a, b, 0
+    length = float(np.linalg.norm(b - a, axis=1).max())
+    return a, b, int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
 
 
 def owner_image(objects, width: int, height: int) -> np.ndarray:

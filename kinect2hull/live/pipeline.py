@@ -391,15 +391,21 @@ def _stage1(make_source, make_robot, cfg, q_out, ready, stop, report) -> None:
     except Exception as exc:  # reported to the parent as one line
         err, late = f"stage 1: {type(exc).__name__}: {exc}", 0
     finally:
-        if refiner is not None:
-            refiner.close()
-            if refiner.failed:
-                err = (err + "; " if err else "") + "background segmentation: " + (
-                    "; ".join(refiner.failed[:3])
-                )
+        err = _close_refiner(refiner, err)
     report.put({"frames_in": n_in, "dropped_segment_busy": dropped, "dropped_late": late,
                 "error": err})  # fmt: skip
     q_out.put(_STOP)
+
+
+def _close_refiner(refiner, err: str | None) -> str | None:
+    """Stop a stage's background segmentation worker; its failures join `err`."""
+    if refiner is None:
+        return err
+    refiner.close()
+    if not refiner.failed:
+        return err
+    failed = "background segmentation: " + "; ".join(refiner.failed[:3])
+    return (err + "; " if err else "") + failed
 
 
 def _stage2(cfg, q_in, q_out, ready, report) -> None:
@@ -426,12 +432,7 @@ def _stage2(cfg, q_in, q_out, ready, report) -> None:
         err = f"stage 2: {type(exc).__name__}: {exc}"
         ready.set()
     finally:
-        if refiner is not None:
-            refiner.close()
-            if refiner.failed:
-                err = (err + "; " if err else "") + "background segmentation: " + (
-                    "; ".join(refiner.failed[:3])
-                )
+        err = _close_refiner(refiner, err)
     report.put({"error": err})
     q_out.put(_STOP)
 
