@@ -19,7 +19,9 @@ points are split in two by a plane:
 - each candidate is scored without completing anything: the parent hull's seen-free
   samples that still lie inside the hull of either side (each side: its visible points
   and the parent hull's vertices on its side of the plane) are the free volume the cut
-  leaves; the candidate leaving the least wins;
+  leaves; the candidate leaving the least wins (a side's hull lies in its half-space,
+  so it is tested only on the samples on its side, and a candidate is dropped as soon
+  as its first side leaves as many as the best so far);
 - the two sides are completed and hulled again (`build`, the caller's own hull
   builder), and the split is kept only when the children's seen-free volume is at most
   `1 - min_gain` of the parent's; pieces recurse until small enough, below
@@ -28,8 +30,8 @@ points are split in two by a plane:
 Every visible point stays in exactly one piece and each piece's hull is built from
 its own points, so every observed point stays covered; hidden true surface between the
 two sides can be lost (on the random tabletops 2 of 43 objects fell below 99 % surface
-coverage, while the median seen-free share went 0.17 -> 0.15: bench/segment.py). Parts are relabelled afterwards in the
-caller's order (centroid height, then size).
+coverage, while the median seen-free share went 0.17 -> 0.15: bench/segment.py).
+Parts are relabelled afterwards in the caller's order (centroid height, then size).
 """
 
 from __future__ import annotations
@@ -130,18 +132,22 @@ def sample_hull(hull: Hull, n: int, rng: np.random.Generator) -> np.ndarray:
     tot = float(vol.sum())
     if n <= 0 or tot <= 0.0 or not np.isfinite(tot):
         return np.zeros((0, 3))
-    f = rng.choice(len(vol), size=n, p=vol / tot)
+    # = rng.choice(len(vol), size=n, p=vol / tot), the same draws without its checks
+    cdf = np.cumsum(vol / tot)
+    cdf /= cdf[-1]
+    f = np.minimum(np.searchsorted(cdf, rng.random(n), side="right"), len(vol) - 1)
     u = rng.random((n, 3))
     # fold the unit cube onto the simplex (Rocchini & Cignoni 2000)
     s, t, w = u[:, 0], u[:, 1], u[:, 2]
     m = s + t > 1.0
-    s[m], t[m] = 1.0 - s[m], 1.0 - t[m]
+    s, t = np.where(m, 1.0 - s, s), np.where(m, 1.0 - t, t)
     m1 = t + w > 1.0
     m2 = ~m1 & (s + t + w > 1.0)
-    t1, w1 = t.copy(), w.copy()
-    t[m1], w[m1] = 1.0 - w1[m1], 1.0 - s[m1] - t1[m1]
-    s2, w2 = s.copy(), w.copy()
-    s[m2], w[m2] = 1.0 - t[m2] - w2[m2], s2[m2] + t[m2] + w2[m2] - 1.0
+    s, t, w = (
+        np.where(m2, 1.0 - t - w, s),
+        np.where(m1, 1.0 - w, t),
+        np.where(m1, 1.0 - s - t, np.where(m2, s + t + w - 1.0, w)),
+    )
     return c + s[:, None] * a[f] + t[:, None] * b[f] + w[:, None] * d[f]
 
 
@@ -230,15 +236,46 @@ def best_cut(
     for a in _axes(pts, up, view):
         s = sub @ a
         sv = vertices @ a
+        fa = free_samples @ a
         for c in _offsets(pts @ a, p.min_points):
-            covered = np.zeros(len(free_samples), dtype=bool)
-            for side, vside in ((s <= c, sv <= c), (s > c, sv > c)):
-                eq = _halfspaces(np.vstack([sub[side], vertices[vside]]))
-                covered |= _inside(eq, free_samples)
-            left = int(np.count_nonzero(covered))
-            if best is None or left < best[2]:
+            left = _left(sub, vertices, free_samples, s <= c, sv <= c, fa, c,
+                         None if best is None else best[2])  # fmt: skip
+            if left is not None and (best is None or left < best[2]):
                 best = (a, float(c), left)
     return best
+
+
+def _left(sub, vertices, free, side, vside, fa, c, bound):
+    """Free samples inside the two sides' hulls of the cut `a.x <= c` (`fa` = a.x of
+    the samples), or None once they reach `bound` (the cut cannot win).
+
+    Each side's hull lies in its half-space, so it can only hold the samples on its
+    side (within `_SIDE_SLACK_M` of the plane for the 1e-9 facet tolerance); the side
+    holding more samples is hulled first, so a losing cut is usually dropped before its
+    second hull is built.
+    """
+    if bound is not None and bound <= 0:
+        return None
+    near = (fa <= c + _SIDE_SLACK_M, fa > c - _SIDE_SLACK_M)
+    order = (0, 1) if np.count_nonzero(near[0]) >= np.count_nonzero(near[1]) else (1, 0)
+    covered = np.zeros(len(free), dtype=bool)
+    for j in order:
+        m = near[j]
+        if not m.any():
+            continue
+        ps = sub[side] if j == 0 else sub[~side]
+        vs = vertices[vside] if j == 0 else vertices[~vside]
+        idx = np.flatnonzero(m & ~covered)
+        if len(idx):
+            covered[idx] = _inside(_halfspaces(np.vstack([ps, vs])), free[idx])
+        if bound is not None and np.count_nonzero(covered) >= bound:
+            return None
+    return int(np.count_nonzero(covered))
+
+
+_SIDE_SLACK_M = 1e-6
+"""Samples this close past a cut plane are still tested against that side's hull
+(a hull's facet tolerance is 1e-9; this leaves room for sharp vertices)."""
 
 
 Build = Callable[[np.ndarray, int], Hull]

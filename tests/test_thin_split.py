@@ -188,3 +188,68 @@ def test_params_are_checked():
         ThinSplitParams(max_free_fraction=1.5)
     with pytest.raises(ConfigError, match="min_points"):
         ThinSplitParams(min_points=0)
+
+
+def _brute_cut(pts, vertices, free, up, view, p, rng):
+    """best_cut without pruning or side restriction: both hulls of every candidate."""
+    from kinect2hull.thin_split import (
+        _axes,
+        _halfspaces,
+        _inside,
+        _offsets,
+        _score_points,
+    )
+
+    best, sub = None, _score_points(pts, p.score_points, rng)
+    for a in _axes(pts, up, view):
+        for c in _offsets(pts @ a, p.min_points):
+            cov = np.zeros(len(free), dtype=bool)
+            for side, vside in ((sub @ a <= c, vertices @ a <= c),
+                                (sub @ a > c, vertices @ a > c)):  # fmt: skip
+                cov |= _inside(_halfspaces(np.vstack([sub[side], vertices[vside]])), free)
+            if best is None or cov.sum() < best[2]:
+                best = (a, float(c), int(cov.sum()))
+    return best
+
+
+def test_pruned_cut_scoring_matches_scoring_every_candidate():
+    from kinect2hull.thin_split import best_cut
+
+    p = ThinSplitParams()
+    for seed in range(12):
+        g = np.random.default_rng(seed)
+        # an L or a bar with a gap: two boxes of points, random sizes
+        n = int(g.integers(150, 600))
+        lo = g.uniform(-0.2, 0.0, (2, 3))
+        hi = lo + g.uniform(0.02, 0.3, (2, 3))
+        k = g.integers(0, 2, n)
+        pts = lo[k] + g.random((n, 3)) * (hi[k] - lo[k])
+        h = bounded_hull(pts, "h", 0, max_vertices=1000)
+        free = sample_hull(h, 800, g)[g.random(800) < 0.5]
+        view = g.normal(size=3)
+        view /= np.linalg.norm(view)
+        got = best_cut(pts, h.vertices, free, UP, view, p, np.random.default_rng(seed))
+        want = _brute_cut(pts, h.vertices, free, UP, view, p, np.random.default_rng(seed))
+        assert got[2] == want[2] and got[1] == want[1]
+        assert np.array_equal(got[0], want[0])
+        assert got[2] < len(free)  # the case is not trivial: some cut helps
+
+
+def test_sample_hull_draws_what_choice_draws():
+    """The inlined face pick equals rng.choice(p=volumes) and leaves the stream where
+    choice + random leave it (the split results depend on the stream)."""
+    g = np.random.default_rng(3)
+    h = bounded_hull(g.normal(size=(200, 3)) * [0.3, 0.1, 0.02], "h", 0)
+    r1, r2 = np.random.default_rng(5), np.random.default_rng(5)
+    x = sample_hull(h, 500, r1)
+    c = h.centroid
+    tri = h.vertices[h.faces] - c
+    vol = np.abs(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])))
+    f = r2.choice(len(vol), size=500, p=vol / vol.sum())
+    r2.random((500, 3))
+    assert r1.random() == r2.random()
+    # each sample lies in the tetrahedron of its chosen face
+    for i in range(0, 500, 25):
+        m = np.column_stack([tri[f[i]][0], tri[f[i]][1], tri[f[i]][2]])
+        w = np.linalg.solve(m, x[i] - c)
+        assert np.all(w >= -1e-9) and w.sum() <= 1 + 1e-9
