@@ -50,6 +50,10 @@ class ReachConfig:
     per family + 0.03 (`control.limitations.LimitationConfig.singularity_min`)."""
     self_clearance_m: float = 0.02
     """Wrist and hand capsules must stay this far from the base and shoulder ones."""
+    branch: tuple[tuple[str, float], ...] | None = None
+    """name → required sign (+1 / -1) of the family's measure, or None (any side).
+    The controllers keep every singularity's d_min and so never cross one: a solution
+    on its other side is not reachable from a start on this side."""
     iterations: int = 80
     """DLS iterations per attempt."""
 
@@ -154,7 +158,8 @@ def solve_tool_pose(
     return q, err
 
 
-def _singularity_margins(cfg: ReachConfig) -> dict:
+def singularity_margins(cfg: ReachConfig) -> dict:
+    """name → least |measure| a reachable configuration keeps (`ReachConfig`)."""
     if cfg.singularity_margin is not None:
         return dict(cfg.singularity_margin)
     from ..control.limitations import LimitationConfig  # data only, no cycle
@@ -191,9 +196,12 @@ def check_configuration(model: RobotModel, q: np.ndarray, cfg: ReachConfig) -> s
         j = int(np.flatnonzero(bad)[0])
         return f"joint {model.joint_names[j]} at its limit"
     meas = singularity_measures(model, q)
-    for name, least in _singularity_margins(cfg).items():
+    for name, least in singularity_margins(cfg).items():
         if name in meas and abs(meas[name]) < least:
             return f"{name} singularity"
+    for name, sign in cfg.branch or ():
+        if name in meas and meas[name] * sign < 0:
+            return f"{name} singularity between it and the start (other {name} branch)"
     if _self_distance(model, q) < cfg.self_clearance_m:
         return "hand against the arm's own base"
     return ""

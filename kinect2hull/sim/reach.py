@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -29,9 +29,11 @@ from ..robots.ik import (
     check_configuration,
     facing_seed,
     reach,
+    singularity_margins,
     solve_tool_pose,
 )
 from ..robots.ik import tilted_down_rotation as _rot
+from ..robots.singularities import singularity_measures
 
 
 def offset_contour(poly: np.ndarray, offset_m: float, step_m: float) -> np.ndarray:
@@ -137,6 +139,15 @@ class Planner:
         self.cfg = reach_cfg
         self.p_ref = np.array([0.45, 0.0, 0.15])
         self.q_ref = self._reference()
+        if reach_cfg.branch is None:  # every answer on the reference's side
+            meas = singularity_measures(model, self.q_ref)
+            margins = singularity_margins(reach_cfg)
+            self.cfg = replace(
+                reach_cfg,
+                branch=tuple(
+                    (k, 1.0 if meas[k] > 0 else -1.0) for k in margins if k in meas
+                ),
+            )
 
     def _reference(self) -> np.ndarray:
         m = self.model
