@@ -42,6 +42,7 @@ from kinect2hull.sim.mesh_check import (  # noqa: E402
     capsule_mesh_clearance,
     penetration_events,
 )
+from kinect2hull.sim.replay_script import OperatorConfig  # noqa: E402
 
 CONTROLLERS = ("sliding", "spring-damper", "servo")
 DEV_SEED0 = 100
@@ -106,10 +107,13 @@ def one_layout(seed: int, work: Path, png: bool, reuse: bool = False) -> dict:
     row["contours"] = list(script.contours)
     row["reachable_m"] = {k: round(v, 3) for k, v in script.reachable_m.items()}
     # objects IK can reach somewhere whose contour the script does not follow at all
+    # (a reachable stretch shorter than the script's shortest followable arc, e.g. one
+    # sample at a footprint corner, is not a contour to follow)
+    min_arc = OperatorConfig().min_arc_m
     row["objects_skipped_though_reachable"] = sum(
         1
         for name, length in script.reachable_m.items()
-        if name != "all" and length > 0 and name not in script.contours
+        if name != "all" and length >= min_arc and name not in script.contours
     )
     row["objects_wholly_skipped"] = sum(
         1
