@@ -132,6 +132,16 @@ class FreeSpace:
         """(n,) bool: world points the camera saw to be empty (beyond the band)."""
         return self.blocked(points_world, None)
 
+    def free_unfiltered(self, points_world: np.ndarray) -> np.ndarray:
+        """(n,) bool: as `free`, but against the unfiltered depth (`raw`, when given):
+        a point just beside a silhouette, over the background, is free, as the
+        benchmark's ground truth counts it."""
+        depth = self.raw if self.raw is not None else self.depth
+        x = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        z, ok, flat, band = self._project(x)
+        d = depth.reshape(-1).take(flat).astype(np.float64)
+        return ok & (d > 0) & (d > z + band)
+
     def clip(
         self,
         starts: np.ndarray,

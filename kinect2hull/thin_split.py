@@ -46,7 +46,6 @@ from scipy.spatial import ConvexHull, QhullError
 from .errors import ConfigError, DataError
 from .freespace import FreeSpace
 from .hulls import Hull
-from .lineofsight import kinect_sigma_z_m
 
 
 @dataclass(frozen=True)
@@ -105,20 +104,7 @@ class ThinSplitParams:
 def seen_free(space: FreeSpace, x: np.ndarray) -> np.ndarray:
     """(n,) bool: world points in front of the measured (unfiltered) depth at their
     pixel by more than the noise band: space the camera saw to be empty."""
-    depth = space.raw if space.raw is not None else space.depth
-    cam = space.camera
-    r = cam.camera2world[:3, :3]
-    xc = (np.asarray(x, dtype=np.float64).reshape(-1, 3) - cam.camera2world[:3, 3]) @ r
-    z = xc[:, 2]
-    h, w = depth.shape
-    zs = np.maximum(z, 1e-6)
-    u = np.rint(cam.fx * xc[:, 0] / zs + cam.cx)
-    v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy)
-    ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    flat = (np.where(ok, v, 0.0) * w + np.where(ok, u, 0.0)).astype(np.int64)
-    d = depth.reshape(-1).take(flat).astype(np.float64)
-    band = space.tol_m + space.tol_sigma * kinect_sigma_z_m(z)
-    return ok & (d > 0) & (d > z + band)
+    return space.free_unfiltered(x)
 
 
 def sample_hull(hull: Hull, n: int, rng: np.random.Generator) -> np.ndarray:
