@@ -33,6 +33,7 @@ def clip_paths(
     shape,
     depth,
     raw,
+    near,
     owner,
     own,
     owner_id,
@@ -44,7 +45,9 @@ def clip_paths(
 
     a, b : (m, 3) float64 world; n : samples per path; rot, trans : camera2world
     rotation and translation; intr : (fx, fy, cx, cy); shape : (h, w); depth : (h*w,)
-    min-filtered depth; raw : (h*w,) unfiltered depth; owner : (h*w,) int32 object id
+    min-filtered depth; raw : (h*w,) unfiltered depth; near : (h*w,) unfiltered depth
+    with holes given their nearest valid neighbour (`FreeSpace.near`, sweeps only);
+    owner : (h*w,) int32 object id
     + 1; own : (h*w,) bool part mask; tol : (tol_m, tol_sigma).
     """
     m = a.shape[0]
@@ -75,8 +78,8 @@ def clip_paths(
                 blk = (d > 0) and (d > z + band)
                 if mode == MODE_SWEEP:
                     mine = own[f]
-                    dr = raw[f]
-                    hidden = (dr > 0) and (dr < z - band)
+                    dn = near[f]
+                    hidden = (dn > 0) and (dn < z - band)
                     if not mine and not hidden:
                         blk = True
                     if mine and k >= neutral:

@@ -69,6 +69,7 @@ class CompletionParams:
     flat_top_slab_m: float = 0.01
     flat_top_fraction: float = 0.6
     occluded_extent_factor: float = 2.0
+    corner_sweep: bool = True
     max_source_points: int = 200
 
 
@@ -296,6 +297,40 @@ def _top_seen_through(
     return bool(np.mean(free.free(probe)) >= 0.6)
 
 
+def _corner_sweep(
+    a: np.ndarray,
+    ends: np.ndarray,
+    moved: np.ndarray,
+    dirs: np.ndarray,
+    reach: float,
+    step: float,
+    free: FreeSpace,
+    owner_id: int | None,
+    own_part: np.ndarray | None,
+) -> np.ndarray:
+    """The second step of the occluded-space sweeps: from each end that moved, on
+    along the two directions perpendicular to its first (across -> along the view and
+    back, view -> across both ways), by what is left of `reach`, clipped the same way.
+
+    A part seen only beside an occluder (the strip of a low box beside the upright box
+    standing on it) sweeps across into the occluder's shadow, but the shadow's far
+    corner is behind the occluder along the view: one straight step from a visible point
+    never gets there, two perpendicular steps do. Returns the second ends of the paths
+    that moved again."""
+    k = len(dirs)
+    first = np.tile(np.arange(k), len(a) // k)[moved]  # which direction moved
+    start = ends[moved]
+    left = reach - np.linalg.norm(start - a[moved], axis=1)
+    keep = left > step
+    first, start, left = first[keep], start[keep], left[keep]
+    # dirs is (across, -across, -view, view): 0, 1 -> 2, 3 and 2, 3 -> 0, 1
+    perp = np.where(first[:, None] < 2, np.array([2, 3]), np.array([0, 1]))
+    a2 = np.repeat(start, 2, axis=0)
+    b2 = a2 + np.repeat(left, 2)[:, None] * dirs[perp.reshape(-1)]
+    e2 = free.clip(a2, b2, step, owner_id, own_part)
+    return e2[np.any(e2 != a2, axis=1)]
+
+
 def complete_carved(
     points: np.ndarray,
     eye: np.ndarray,
@@ -347,8 +382,14 @@ def complete_carved(
         b = a + reach * np.tile(dirs, (len(src), 1))
         ends = free.clip(a, b, step, owner_id, own_part)  # all four in one call
         moved = np.any(ends != a, axis=1)
-        if moved.any():  # else the visible hull is the swept set's hull
-            e = _hull_vertices(np.vstack([hull_v, ends[moved]]))
+        swept = ends[moved]
+        if len(swept) and p.corner_sweep:
+            corners = _corner_sweep(
+                a, ends, moved, dirs, reach, step, free, owner_id, own_part
+            )
+            swept = np.vstack([swept, corners])
+        if len(swept):  # else the visible hull is the swept set's hull
+            e = _hull_vertices(np.vstack([hull_v, swept]))
     width = float(np.ptp(e @ across)) + 2.0 * g
     t = float(
         np.clip(_slice_thickness(pts, up, view, across, g, p),

@@ -24,6 +24,7 @@ both rules, as the support is where they end.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -53,6 +54,27 @@ def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
     return big
 
 
+HOLE_EDGE_PX = 2
+"""How far (pixels) a hole's nearest valid depth is looked for (`FreeSpace.near`): the
+flying-pixel and edge filters take about one pixel off each side of a depth jump."""
+
+
+def hole_near_image(raw: np.ndarray, r: int) -> np.ndarray:
+    """(h, w) float32: `raw` where it has depth, elsewhere the smallest valid depth
+    within (2r+1)^2 pixels (0 when there is none)."""
+    import cv2
+
+    d = np.asarray(raw, dtype=np.float32)
+    bad = ~((d > 0) & (d < np.inf))
+    big = np.where(bad, np.float32(np.inf), d).astype(np.float32)
+    if r > 0:
+        k = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        big = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
+    out = np.where(bad, big, d)
+    out[~np.isfinite(out)] = 0.0
+    return out.astype(np.float32)
+
+
 @dataclass(frozen=True)
 class FreeSpace:
     """The seen-free space of one frame.
@@ -72,6 +94,20 @@ class FreeSpace:
     owner: np.ndarray | None = None
     """(h, w) int32 object id + 1 of each pixel (0 none), dilated over the object's
     sparse pixels; with `raw`, what `clip(owner_id=...)` calls its own surface."""
+
+    @cached_property
+    def near(self) -> np.ndarray:
+        """(h, w) float32: the unfiltered depth (`raw`), with each pixel without depth
+        given the nearest valid depth within `HOLE_EDGE_PX` pixels (0 if none).
+
+        The edge filters remove the pixels of every depth jump, so the boundary between
+        an occluder and the surface it hides is a seam of holes. A sweep behind the
+        occluder (`clip` with `own_part`) treats such a hole as hidden by its nearer
+        neighbour, instead of stopping at it; a wider hole (no depth over a patch, the
+        projector's shadow) still stops it beyond `HOLE_EDGE_PX`."""
+        if self.raw is None:
+            return np.zeros((1, 1), np.float32)
+        return hole_near_image(self.raw, HOLE_EDGE_PX)
 
     def _project(self, x: np.ndarray):
         cam = self.camera
@@ -120,7 +156,8 @@ class FreeSpace:
             # a sweep: beyond the part's own pixels it goes on only through space hidden
             # behind something nearer (an occluder), never over seen surfaces or holes
             mine = own_part.take(flat)
-            hidden = (dr > 0) & (dr < z - band)
+            dn = self.near.reshape(-1).take(flat).astype(np.float64)
+            hidden = (dn > 0) & (dn < z - band)
             return out | (ok & ~mine & ~hidden), ok & mine
         out |= ok & (dr > 0) & (np.abs(dr - z) <= band) & ~mine
         # a pixel without depth beside an object is mostly the IR projector's shadow
@@ -188,6 +225,7 @@ class FreeSpace:
             np.array(self.depth.shape, np.int64),
             flat(self.depth, np.float32),
             flat(self.raw, np.float32),
+            flat(self.near if mode == ck.MODE_SWEEP else None, np.float32),
             flat(self.owner, np.int32),
             flat(own_part, np.bool_),
             -1 if owner_id is None else int(owner_id),

@@ -132,6 +132,10 @@ class SegmentConfig:
     occluded_extent_factor: float = 2.0
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner)."""
+    corner_sweep: bool = True
+    """Occluded-space sweeps take a second, perpendicular step from where the first
+    stopped (across then along the view, and along the view then across), so a part
+    hidden in an occluder's shadow is completed into the shadow's far corners."""
     thin_split: bool = True
     """With a depth image, pieces whose hulls are more than 4 % seen-free (slatted
     backs, shelves, L-shaped completions) are split further (`thin_split.py`)."""
@@ -214,6 +218,7 @@ class SegmentConfig:
             ground_below_m=self.ground_below_m,
             silhouette_px=self.silhouette_px,
             occluded_extent_factor=self.occluded_extent_factor,
+            corner_sweep=self.corner_sweep,
         )
 
 

@@ -99,3 +99,60 @@ def test_box_in_front_of_a_wall_stays_out_of_seen_free_space(box_wall):
     assert box["coverage"] >= 0.99 and box["volume_recall"] >= 0.99
     assert box["seen_free_volume"] <= 0.10
     assert box["seen_free_volume"] <= rows[False]["seen_free_volume"] + 0.01
+
+
+@pytest.fixture(scope="module")
+def l_behind_its_upright(tmp_path_factory):
+    """Random layout 109 (the contour-demo sweep's hardest layout): an L whose upright
+    box hides the low box's far end; only a strip of the low box beside the upright
+    is seen, and the seam of holes the edge filters leave at the upright's top edge
+    lies between that strip and the upright's shadow."""
+    out = tmp_path_factory.mktemp("random109")
+    pipeline.run_synth(out, SynthConfig(), 109, 1, layout="random")
+    cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
+    res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
+    objs = [
+        ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
+        for k, o in enumerate(res.objects)
+    ]
+    truth, view, _ = read_ground_truth(out / "scene.json")
+    return cloud, res, objs, truth, view
+
+
+def _l_coverage(frame, **kw) -> float:
+    cloud, res, objs, truth, view = frame
+    hulls = decompose_objects(
+        objs, cloud.camera, cloud.depth_m, res.support_plane, SegmentConfig(**kw),
+        np.random.default_rng(0),
+    )  # fmt: skip
+    r = evaluate_hulls(
+        hulls, truth, np.random.default_rng(0), _OCCLUDER_EVAL,
+        support_plane=res.support_plane,
+    )  # fmt: skip
+    return {o["name"]: o for o in r["objects"]}["L_1"]["coverage"]
+
+
+def test_hidden_far_corner_of_an_l_is_reached_by_two_step_sweeps(
+    l_behind_its_upright, monkeypatch
+):
+    """The far corner of the low box lies behind the upright along the view and
+    across from the seen strip: the sweeps reach it across the hole seam and then
+    along the view (before: 94.6 % of the L covered, the far end short by ~2 cm)."""
+    from kinect2hull import freespace
+
+    assert _l_coverage(l_behind_its_upright) >= 0.99
+    monkeypatch.setattr(freespace, "HOLE_EDGE_PX", 0)
+    assert _l_coverage(l_behind_its_upright, corner_sweep=False) < 0.97
+
+
+def test_holes_take_their_nearest_valid_neighbour():
+    from kinect2hull.freespace import hole_near_image
+
+    raw = np.full((7, 9), 2.0, np.float32)
+    raw[:, 5:] = 1.0  # a nearer surface on the right
+    raw[:, 4] = 0.0  # the seam of holes the edge filters leave at the jump
+    raw[0, 0] = np.nan
+    out = hole_near_image(raw, 2)
+    assert np.all(out[:, 4] == 1.0)  # the nearer neighbour
+    assert out[0, 0] == 2.0 and np.all(out[:, 5:] == 1.0) and out[3, 1] == 2.0
+    assert np.all(hole_near_image(np.zeros((3, 3), np.float32), 2) == 0.0)
