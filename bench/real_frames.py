@@ -24,7 +24,11 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
   points_inside_margin (1 cm);
 - ms, cpu_ms: median wall and process (CPU) time of filter + segment over --repeats
   runs (after one untimed run of the first frame, which compiles the numba kernels;
-  on a shared machine cpu_ms is the steadier figure).
+  on a shared machine cpu_ms is the steadier figure);
+- ms_fixed_rules, cpu_ms_fixed_rules: the same frame, same run, segmented with the
+  rules before this issue's seen-free work (`free_space_carving=False`, so neither
+  carved completion nor `thin_split`): the "today's figure" the time target compares
+  against (`--no-peer` skips it).
 """
 
 from __future__ import annotations
@@ -128,14 +132,16 @@ def _small_far(cloud, objects) -> int:
     return n
 
 
-def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path | None):
-    from kinect2hull.config import FilterConfig
-    from kinect2hull.evaluate import evaluate_points
+FIXED_RULES = {"free_space_carving": False, "thin_split": False}
+"""The segmentation before the seen-free work: the peer timed beside each frame."""
+
+
+def _time(cloud, fcfg, scfg, repeats: int):
+    """(wall s list, cpu s list, filter result, objects, decomposition) of filter +
+    segment over `repeats` runs."""
     from kinect2hull.filters import filter_cloud
     from kinect2hull.pipeline import _segment
-    from kinect2hull.segment import SegmentConfig
 
-    fcfg, scfg = FilterConfig(), SegmentConfig()
     ts, cpu = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -143,6 +149,27 @@ def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path 
         objs, dec = _segment(cloud, res.objects, res.support_plane, scfg, 0)
         ts.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
+    return ts, cpu, res, objs, dec
+
+
+def run_frame(
+    cloud,
+    up_cam,
+    expect_kind,
+    expect_d,
+    repeats: int,
+    preview: Path | None,
+    peer: bool = True,
+):
+    from kinect2hull.config import FilterConfig
+    from kinect2hull.evaluate import evaluate_points
+    from kinect2hull.segment import SegmentConfig
+
+    fcfg = FilterConfig()
+    ts, cpu, res, objs, dec = _time(cloud, fcfg, SegmentConfig(), repeats)
+    ts0 = cpu0 = None
+    if peer:
+        ts0, cpu0, *_ = _time(cloud, fcfg, SegmentConfig(**FIXED_RULES), repeats)
     rot = cloud.camera.camera2world[:3, :3]
     planes = list(getattr(res, "planes", ()) or ())
     sup = res.support_plane
@@ -184,6 +211,10 @@ def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path 
         "warnings": list(getattr(res, "warnings", ()) or ()),
         "ms": round(1e3 * float(np.median(ts)), 1),
         "cpu_ms": round(1e3 * float(np.median(cpu)), 1),
+        "ms_fixed_rules": None if ts0 is None else round(1e3 * float(np.median(ts0)), 1),
+        "cpu_ms_fixed_rules": (
+            None if cpu0 is None else round(1e3 * float(np.median(cpu0)), 1)
+        ),
     }
     if preview is not None:
         from kinect2hull.exchange.preview import write_preview
@@ -196,12 +227,32 @@ def run_frame(cloud, up_cam, expect_kind, expect_d, repeats: int, preview: Path 
     return out
 
 
+def _peer_summary(ok: list[dict]) -> dict:
+    """Medians of the fixed-rules peer and the ratio of the medians (the time
+    target: median_cpu_ratio <= 1)."""
+    peer = [v for v in ok if v.get("cpu_ms_fixed_rules") is not None]
+    if not peer:
+        return {}
+    cpu = float(np.median([v["cpu_ms"] for v in peer]))
+    cpu0 = float(np.median([v["cpu_ms_fixed_rules"] for v in peer]))
+    return {
+        "median_ms_fixed_rules": round(
+            float(np.median([v["ms_fixed_rules"] for v in peer])), 1
+        ),
+        "median_cpu_ms_fixed_rules": round(cpu0, 1),
+        "median_cpu_ratio": round(cpu / cpu0, 3) if cpu0 > 0 else None,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON only")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default=None, help="comma-separated frame names")
     ap.add_argument("--preview", type=Path, default=None, help="write DIR/<frame>.png")
+    ap.add_argument(
+        "--no-peer", action="store_true", help="skip the fixed-rules timing peer"
+    )
     args = ap.parse_args()
     only = set(args.only.split(",")) if args.only else None
 
@@ -222,9 +273,11 @@ def main() -> None:
             pv.parent.mkdir(parents=True, exist_ok=True)
         try:
             if not warm:
-                run_frame(cloud, up, kind, d_exp, 1, None)
+                run_frame(cloud, up, kind, d_exp, 1, None, not args.no_peer)
                 warm = True
-            frames[name] = run_frame(cloud, up, kind, d_exp, args.repeats, pv)
+            frames[name] = run_frame(
+                cloud, up, kind, d_exp, args.repeats, pv, not args.no_peer
+            )
         except Exception as exc:  # a failed frame is a result too
             frames[name] = {"error": f"{type(exc).__name__}: {exc}"}
         if not args.json:
@@ -255,6 +308,7 @@ def main() -> None:
         "median_cpu_ms": (
             round(float(np.median([v["cpu_ms"] for v in ok])), 1) if ok else None
         ),
+        **_peer_summary(ok),
     }
     print(json.dumps(doc, indent=1))
 

@@ -82,6 +82,9 @@ class ThinSplitParams:
     slat alone is already ~20 % seen-free there)."""
     cover_raw: bool = True
     """Grow each hull over its own raw points outside it (`cover_points`)."""
+    trim: bool = True
+    """Cut each final piece's hull back from seen-free space by planes that keep its
+    visible points (`thin_trim`)."""
 
     def __post_init__(self) -> None:
         for name in ("max_free_fraction", "object_free_fraction"):
@@ -401,9 +404,40 @@ def split_object(
         order=lambda raw: order_parts(points_world, raw, support_plane),
         max_total=max_total,
     )
+    if params.trim:
+        out = trim_pieces(lab, out, hull_points, points_world, space, int(obj_index))
     if params.cover_raw:
         out = cover_points(lab, out, points_world)
     return lab, out
+
+
+def trim_pieces(
+    labels: np.ndarray,
+    hulls: list[Hull],
+    hull_points: np.ndarray,
+    points: np.ndarray,
+    space: FreeSpace,
+    seed: int,
+    params: ThinSplitParams = ThinSplitParams(),
+) -> list[Hull]:
+    """Each hull trimmed by `thin_trim.trim_hull`, keeping its part's points (both the
+    positions it was built from and the raw ones); samples seeded by `seed`."""
+    from .thin_trim import trim_hull
+
+    rng = np.random.default_rng([seed, 1])
+    cam = space.camera
+    out = []
+    for h in hulls:
+        sel = labels == int(h.meta["part"])
+        vis = np.vstack([hull_points[sel], points[sel]])
+        frac, x, f = free_fraction(h, space, rng, params.n_samples)
+        if frac * h.volume_m3 <= params.min_free_volume_m3 or len(vis) < 4:
+            out.append(h)
+            continue
+        z = (vis - cam.center_world) @ cam.camera2world[:3, 2]
+        hh, _, _ = trim_hull(h, vis, x, f, float(np.median(z)) / cam.fx)
+        out.append(hh)
+    return out
 
 
 def cover_points(labels: np.ndarray, hulls: list[Hull], points: np.ndarray) -> list[Hull]:

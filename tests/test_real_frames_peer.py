@@ -1,0 +1,59 @@
+"""bench/real_frames.py times each frame beside its fixed-rules peer (the segmentation
+before the seen-free work) in the same run, for the time target of issue 12."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def rf():
+    spec = importlib.util.spec_from_file_location(
+        "real_frames", ROOT / "bench/real_frames.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_peer_summary_is_the_ratio_of_the_medians(rf):
+    frames = [
+        {
+            "cpu_ms": 300.0,
+            "ms": 310.0,
+            "cpu_ms_fixed_rules": 100.0,
+            "ms_fixed_rules": 110.0,
+        },
+        {
+            "cpu_ms": 100.0,
+            "ms": 120.0,
+            "cpu_ms_fixed_rules": 200.0,
+            "ms_fixed_rules": 210.0,
+        },
+        {
+            "cpu_ms": 200.0,
+            "ms": 220.0,
+            "cpu_ms_fixed_rules": 400.0,
+            "ms_fixed_rules": 410.0,
+        },
+    ]
+    s = rf._peer_summary(frames)
+    assert s["median_cpu_ms_fixed_rules"] == 200.0
+    assert s["median_ms_fixed_rules"] == 210.0
+    assert s["median_cpu_ratio"] == 1.0  # 200 / 200, not the median of the ratios
+    assert rf._peer_summary([{"cpu_ms": 1.0, "cpu_ms_fixed_rules": None}]) == {}
+
+
+def test_run_frame_times_the_fixed_rules_peer(rf):
+    assert rf.FIXED_RULES == {"free_space_carving": False, "thin_split": False}
+    cloud, up, kind, d = rf._frame_from_room("synth_wall", 0)
+    out = rf.run_frame(cloud, up, kind, d, 1, None)
+    assert out["cpu_ms_fixed_rules"] > 0 and out["ms_fixed_rules"] > 0
+    assert out["support_ok"] is True
+    off = rf.run_frame(cloud, up, kind, d, 1, None, peer=False)
+    assert off["cpu_ms_fixed_rules"] is None

@@ -1,0 +1,137 @@
+"""Trimming hulls back from seen-free space (`kinect2hull.thin_trim`): cuts keep every
+visible point, remove seen-free volume, and give up hidden volume only where it is a
+small share of what they remove."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinect2hull.errors import ConfigError
+from kinect2hull.hullops import bounded_hull
+from kinect2hull.thin_trim import TrimParams, best_plane, trim_hull
+
+BOX = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+
+
+def _setup(seed: int = 0, n: int = 2000):
+    """A unit-cube hull, its visible points (a slab x < 0.1) and uniform samples."""
+    rng = np.random.default_rng(seed)
+    h = bounded_hull(BOX, "obj0-p0", 0, meta={"part": 0})
+    vis = rng.random((400, 3)) * [0.1, 1.0, 1.0]
+    x = rng.random((n, 3))
+    return h, vis, x, rng
+
+
+def test_best_plane_cuts_off_the_free_half():
+    h, vis, x, _ = _setup()
+    free = x[:, 0] > 0.5
+    n, c, nf, nh = best_plane(vis, h.planes[:, :3], x, free, 0.0, 4.0)
+    assert np.allclose(n, [1.0, 0.0, 0.0])
+    assert 0.45 < c <= 0.5 + 1e-9  # between the last hidden and first free sample
+    assert nf == int(free.sum()) and nh == 0
+
+
+def test_best_plane_keeps_the_visible_points_with_room():
+    # free samples right up to the visible slab: the cut stops keep_m beyond it
+    h, vis, x, _ = _setup()
+    free = x[:, 0] > 0.05
+    n, c, _, _ = best_plane(vis, h.planes[:, :3], x, free, 0.02, 4.0)
+    assert np.allclose(n, [1.0, 0.0, 0.0])
+    assert c >= (vis @ n).max() + 0.02 - 1e-12
+
+
+def test_best_plane_refuses_a_mostly_hidden_region():
+    # beyond x = 0.5 only 60 % of the samples are free: each hidden one costs 4
+    h, vis, x, rng = _setup()
+    free = (x[:, 0] > 0.5) & (rng.random(len(x)) < 0.6)
+    out, _, _ = trim_hull(h, vis, x, free, 0.002, TrimParams(cost=4.0))
+    assert out is h
+    # at cost 1 the same region is worth cutting
+    out, _, fs = trim_hull(h, vis, x, free, 0.002, TrimParams(cost=1.0))
+    assert out.volume_m3 < 0.7 and np.all(out.contains(vis))
+
+
+def test_trim_hull_removes_the_free_corner_and_keeps_every_visible_point():
+    h, vis, x, _ = _setup()
+    free = (x[:, 0] > 0.6) & (x[:, 2] > 0.5)  # a seen-free block in one corner
+    out, xs, fs = trim_hull(h, vis, x, free, pixel_m=0.002)
+    assert out is not h and out.meta["trim_planes"] >= 1
+    assert np.all(out.contains(vis))
+    assert fs.mean() <= 0.5 * free.mean()  # a corner block needs a diagonal cut
+    # the hidden volume kept: every hidden sample the cut removed was paid for
+    kept_hidden = np.count_nonzero(out.contains(x[~free]))
+    assert kept_hidden >= 0.9 * np.count_nonzero(~free)
+    assert out.volume_m3 < h.volume_m3 - 0.1
+
+
+def test_trim_hull_leaves_interleaved_free_space_alone():
+    h, vis, x, rng = _setup()
+    free = rng.random(len(x)) < 0.3  # free samples everywhere, as noise would be
+    out, xs, fs = trim_hull(h, vis, x, free, pixel_m=0.002)
+    assert out is h and len(xs) == len(x)
+
+
+def test_trim_hull_without_free_samples_is_the_identity():
+    h, vis, x, _ = _setup()
+    out, xs, fs = trim_hull(h, vis, x, np.zeros(len(x), bool), pixel_m=0.002)
+    assert out is h
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{"cost": 0.5}, {"min_free_share": 0.0}, {"max_planes": -1}, {"keep_px": -1.0}],
+)
+def test_trim_params_are_checked(kw):
+    with pytest.raises(ConfigError):
+        TrimParams(**kw)
+
+
+@pytest.fixture(scope="module")
+def slab():
+    """(points of a rendered upright slab, FreeSpace of the frame): a board 4 cm
+    thick on a table, a panel behind it."""
+    from dataclasses import replace
+
+    from kinect2hull.freespace import FreeSpace, free_depth_image
+    from kinect2hull.ingest import cloud_from_depth
+    from kinect2hull.rooms import _box
+    from kinect2hull.synth import Scene, SynthConfig, render, table_and_floor
+
+    table, floor = table_and_floor((1.4, 1.2), (0.0, 0.0))
+    obj = _box("board", (0.0, 0.0, 0.15), (0.04, 0.3, 0.3))
+    panel = _box("panel", (-0.35, 0.0, 0.3), (0.02, 1.2, 0.6))
+    scene = Scene(objects=[obj], table=table, floor=floor, structures=[panel])
+    cfg = replace(SynthConfig(), eye_m=(1.0, 0.15, 0.45), target_m=(0.0, 0.0, 0.15))
+    r = render(scene, cfg, np.random.default_rng(0))
+    cloud = cloud_from_depth(r.depth_raw, r.camera)
+    lo, hi = obj.mesh.bounds
+    sel = r.hit_id.reshape(-1)[cloud.pixel_index] == 0
+    sel &= np.all((cloud.points_world > lo - 0.01) & (cloud.points_world < hi + 0.01), 1)
+    depth = np.nan_to_num(cloud.depth_m.astype(np.float32))
+    space = FreeSpace(free_depth_image(depth, 2), r.camera, 0.006, 3.0, raw=depth)
+    return cloud.points_world[sel], space
+
+
+def test_trim_pieces_cuts_a_completion_grown_into_seen_free_space(slab):
+    """A hull grown 25 cm toward the camera (space it saw empty) is cut back to the
+    board; every point stays inside and the hidden back is kept."""
+    from kinect2hull.thin_split import free_fraction, trim_pieces
+
+    pts, space = slab
+    eye = space.camera.center_world
+    ray = (pts - eye) / np.linalg.norm(pts - eye, axis=1, keepdims=True)
+    grown = np.vstack([pts, pts - 0.25 * ray, pts + 0.04 * ray])
+    h = bounded_hull(grown, "obj0-p0", 0, n_points=len(pts), meta={"part": 0})
+    rng = np.random.default_rng(0)
+    before = free_fraction(h, space, rng, 4000)[0]
+    lab = np.zeros(len(pts), dtype=np.int64)
+    (out,) = trim_pieces(lab, [h], pts, pts, space, seed=0)
+    after = free_fraction(out, space, rng, 4000)[0]
+    assert before > 0.5 and after < 0.1
+    assert out.meta["trim_planes"] >= 1 and np.all(out.contains(pts))
+    back = pts + 0.03 * ray  # hidden behind the board: not seen-free, kept
+    assert np.mean(out.contains(back)) > 0.95
+    # deterministic
+    (again,) = trim_pieces(lab, [h], pts, pts, space, seed=0)
+    assert np.array_equal(again.vertices, out.vertices)
