@@ -70,6 +70,7 @@ class CompletionParams:
     flat_top_fraction: float = 0.6
     occluded_extent_factor: float = 2.0
     corner_sweep: bool = True
+    upright_tol_m: float = 0.005
     max_source_points: int = 200
 
 
@@ -331,6 +332,28 @@ def _corner_sweep(
     return e2[np.any(e2 != a2, axis=1)]
 
 
+def _top_outlines_footprint(
+    pts: np.ndarray,
+    top: np.ndarray,
+    view: np.ndarray,
+    across: np.ndarray,
+    tol_m: float,
+    min_inside: float = 0.97,
+) -> bool:
+    """Whether the horizontal outline of a part's top points (`top`, a mask) holds the
+    horizontal projection of (nearly) all its visible points, within `tol_m`: the test
+    behind the flat-top rule (an upright prism's top outlines its footprint). A leaning
+    bottle or can has a flat, deep top too, but the side it shows lower down lies
+    outside that outline, and so does its hidden back."""
+    q = np.stack([pts @ across, pts @ view], axis=1)
+    try:
+        eq = ConvexHull(q[top]).equations  # (k, 3): n . x + d <= 0 inside
+    except (QhullError, ValueError):
+        return False
+    out = (q @ eq[:, :2].T + eq[:, 2]).max(axis=1) > tol_m
+    return bool(np.mean(~out) >= min_inside)
+
+
 def complete_carved(
     points: np.ndarray,
     eye: np.ndarray,
@@ -410,6 +433,12 @@ def complete_carved(
         if not flat_top and np.count_nonzero(top) >= 8:
             seen_w = float(np.ptp(pts @ across)) + 2.0 * g  # without the sweeps
             flat_top = _top_seen_through(pts[top], view, across, seen_w, g, step, free)
+        if (
+            flat_top
+            and stands
+            and not _top_outlines_footprint(pts, top, view, across, g + p.upright_tol_m)
+        ):
+            flat_top = False  # a leaning part: its body reaches beyond its top
         if flat_top and stands:
             t = p.min_thickness_m
     # each point goes back along its own viewing ray made horizontal: a silhouette

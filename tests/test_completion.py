@@ -140,3 +140,40 @@ def test_dropped_completion_equals_the_full_sweep():
     ref, got = ConvexHull(full), ConvexHull(out)
     assert got.volume == pytest.approx(ref.volume, rel=1e-9)
     assert np.all(full @ got.equations[:, :3].T + got.equations[:, 3] <= 1e-9)
+
+
+def _visible_cylinder(tilt_deg: float) -> np.ndarray:
+    """Points of a 3 cm radius, 15 cm tall cylinder standing on z = 0, its axis tilted
+    by `tilt_deg` toward +y (away from a camera at y = -1, z = 1), that face that camera:
+    its top and its front side, as a depth camera sees them."""
+    rng = np.random.default_rng(0)
+    t = np.radians(tilt_deg)
+    axis = np.array([0.0, np.sin(t), np.cos(t)])
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.cross(axis, e1)
+    phi = rng.uniform(0, 2 * np.pi, 4000)
+    h = rng.uniform(0, 0.15, 4000)
+    radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+    side = h[:, None] * axis + 0.03 * radial
+    r = 0.03 * np.sqrt(rng.uniform(0, 1, 1500))
+    a = rng.uniform(0, 2 * np.pi, 1500)
+    top = 0.15 * axis + (r * np.cos(a))[:, None] * e1 + (r * np.sin(a))[:, None] * e2
+    pts = np.vstack([side, top])
+    normals = np.vstack([radial, np.broadcast_to(axis, top.shape)])
+    eye = np.array([0.0, -1.0, 1.0])
+    return pts[np.einsum("ij,ij->i", normals, eye - pts) > 0]
+
+
+@pytest.mark.parametrize("tilt, upright", [(0.0, True), (20.0, False)])
+def test_flat_top_rule_needs_an_upright_part(tilt, upright):
+    """The flat-top rule (thickness only `min_thickness_m`) holds for prisms whose top
+    outlines the footprint; a leaning can shows an equally flat top, but its lower
+    side lies outside that outline (by 15 cm * sin 20 deg = 5 cm at the foot)."""
+    from kinect2hull.completion import _top_outlines_footprint
+
+    pts = _visible_cylinder(tilt)
+    up = np.array([0.0, 0.0, 1.0])
+    h = pts @ up
+    top = h >= h.max() - 0.01
+    view, across = np.array([0.0, 1.0, 0.0]), np.array([-1.0, 0.0, 0.0])
+    assert _top_outlines_footprint(pts, top, view, across, 0.008) is upright
