@@ -375,11 +375,15 @@ def complete_carved(
        `occluded_extent_factor` times the part's visible extent, and only through
        space hidden behind something nearer (an occluder, another part). Beside a seen
        silhouette the background is free and the sweep does not move; behind an
-       occluder it goes on, so a half-hidden object is completed into its shadow;
+       occluder it goes on, so a half-hidden object is completed into its shadow.
+       With `corner_sweep`, each sweep that moved takes a second step perpendicular to
+       its first (`_corner_sweep`), into the shadow's corners; a hole at the
+       occluder's edge counts as hidden by its nearer neighbour (`FreeSpace.near`);
     2. away from the camera by the thickness prior T (depth ~ width minus what is
        seen, per horizontal slab: `_slice_thickness`; only `min_thickness_m` when the
        top outlines the footprint of a part that reaches the support: a top as deep as
-       wide, or as wide as the part with the background seen behind its far edge),
+       wide, or as wide as the part with the background seen behind its far edge, and
+       holding the part's visible points in its outline (`_top_outlines_footprint`),
        each point along its own viewing ray made horizontal, clipped beyond
        `min_thickness_m`;
     3. silhouette growth by `silhouette_px` pixels across and up (inside the
