@@ -1,5 +1,7 @@
 """Benchmark of wcseg's multi-part cuts: where the cut lies, with and without the
-line-of-sight refinement of the cut (`wcseg.refine_cut`), on generated tabletops.
+refinements of the cut, on generated tabletops. Settings: "off" (every point the label
+of its nearest sample), "los" (the line-of-sight refinement `wcseg_refine.refine_cut`),
+"on" (that plus the crease snap `wcseg_refine.snap_to_creases`, the default).
 
 For every two-part object (L, touching boxes, standing and leaning pairs) of the
 random layouts (seeds as bench/segment.py) and the named ones, two figures per setting:
@@ -9,7 +11,9 @@ random layouts (seeds as bench/segment.py) and the named ones, two figures per s
   wcseg part maps to the true part holding most of its points; the 95th percentile
   distance of the mislabelled points from the other part's surface (evaluate.cut_error's
   definition on the visible points). Objects the filter split so that a cloud holds
-  one true part, and clouds wcseg leaves in one part, are counted apart ("no_cut").
+  one true part, and clouds wcseg leaves in one part, are counted apart ("no_cut";
+  "missed" counts the clouds left in one part though both true parts hold >= 10 % of
+  their points).
 - hull_cut_m: `evaluate_hulls`' cut_error_m after completion (the whole true surface,
   hidden side included, each sample to the hull it lies deepest in), as in
   bench/segment.py --layouts-only.
@@ -59,13 +63,23 @@ def _bench_segment():
 
 
 bench_segment = _bench_segment()
+SETTINGS = ("off", "los", "on")
+
+
+MISSED = -1.0
+"""`visible_cut` of a cloud left in one part though both true parts are in it."""
 
 
 def visible_cut(points, truth_pts, truth_part, labels) -> float | None:
-    """p95 distance (m) of mislabelled visible points from the other true part."""
+    """p95 distance (m) of mislabelled visible points from the other true part; None
+    when the cloud holds (nearly) one true part, or is left in one part (`MISSED`
+    when both true parts hold >= 10 % of its points)."""
     _, nn = cKDTree(truth_pts).query(points, workers=1)
     part = truth_part[nn]
-    if labels.max() == 0 or np.bincount(part, minlength=2).min() < 10:
+    counts = np.bincount(part, minlength=2)
+    if labels.max() == 0 and counts.min() >= 0.1 * len(points):
+        return MISSED
+    if labels.max() == 0 or counts.min() < 10:
         return None
     to_part = {c: np.bincount(part[labels == c], minlength=2).argmax()
                for c in np.unique(labels)}  # fmt: skip
@@ -92,8 +106,8 @@ def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
     tree = cKDTree(np.vstack([s for s, _ in samp]))
     rows = {t.name: {"layout": layout, "seed": seed, "name": t.name, "kind": t.kind}
             for t in truth if t.parts}  # fmt: skip
-    for refine in (False, True):
-        key = "on" if refine else "off"
+    for key in SETTINGS:
+        kw = {"refine": key != "off", "creases": key == "on"}
         for o in objs:
             if len(o.points_world) < cfg.min_segment_points:
                 continue
@@ -101,11 +115,11 @@ def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
             if truth[ti].name not in rows:
                 continue
             res = wcseg.wcseg(o.points_world, cam, free, cfg.los_params(),
-                              np.random.default_rng(0), refine=refine)  # fmt: skip
+                              np.random.default_rng(0), **kw)  # fmt: skip
             e = visible_cut(o.points_world, *samp[ti], res.labels)
             rows[truth[ti].name].setdefault(f"visible_cut_{key}", []).append(e)
         orig = seg.wcseg
-        seg.wcseg = functools.partial(wcseg.wcseg, refine=refine)
+        seg.wcseg = functools.partial(wcseg.wcseg, **kw)
         try:
             hulls = seg.decompose_objects(objs, cam, depth, plane, cfg,
                                           np.random.default_rng(0))  # fmt: skip
@@ -120,27 +134,30 @@ def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
                 rows[row["name"]][f"hull_cut_{key}"] = row.get("cut_error_m")
     out = []
     for row in rows.values():
-        for key in ("off", "on"):  # the largest cloud's figure when the filter split it
+        for key in SETTINGS:  # the worst cloud's figure when the filter split it
             v = [x for x in row.pop(f"visible_cut_{key}", []) if x is not None]
-            row[f"visible_cut_{key}"] = round(max(v), 4) if v else None
+            row[f"visible_cut_{key}"] = (
+                MISSED if MISSED in v else round(max(v), 4) if v else None
+            )
         out.append(row)
     return out
 
 
 def summary(rows: list[dict]) -> dict:
     def stats(vals):
-        v = [x for x in vals if x is not None]
+        missed = sum(x == MISSED for x in vals)
+        v = [x for x in vals if x is not None and x != MISSED]
         if not v:
-            return {"n": 0, "no_cut": len(vals)}
+            return {"n": 0, "no_cut": len(vals), "missed": missed}
         return {"n": len(v), "median_m": round(float(np.median(v)), 4),
                 "p90_m": round(float(np.percentile(v, 90)), 4),
                 "within_1cm": int(sum(x <= 0.01 for x in v)),
-                "no_cut": len(vals) - len(v)}  # fmt: skip
+                "no_cut": len(vals) - len(v), "missed": missed}  # fmt: skip
 
     out = {}
     for kind in sorted({r["kind"] for r in rows}) + ["all"]:
         sel = [r for r in rows if kind in ("all", r["kind"])]
-        keys = [f"{m}_{k}" for m in ("visible_cut", "hull_cut") for k in ("off", "on")]
+        keys = [f"{m}_{k}" for m in ("visible_cut", "hull_cut") for k in SETTINGS]
         out[kind] = {key: stats([r[key] for r in sel]) for key in keys}
     return out
 

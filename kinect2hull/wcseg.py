@@ -40,6 +40,14 @@ Steps (one object, all vectorised; everything in the camera frame):
    parts on either side and go to the part they see best (across a concave crease a
    point sees nearly all of its own part and little of the other), so the boundary
    moves from the Voronoi bisector of the samples onto the crease where parts meet.
+9. The cut is snapped to the concave crease (`wcseg_refine.snap_to_creases`): on a
+   k-nearest-neighbour graph of the smoothed surface, edges where the normals turn
+   toward each other (the local convexity test of LCCP, Stein et al. 2014) cost extra,
+   and the points near the cut go to the part whose core reaches them by the shortest
+   path. Line of sight barely tells a shallow crease (a 1-2 cm step, a cylinder's
+   grazing side against a box) from noise; the normals turn there all the same. On
+   the random tabletops (bench/wcseg_cuts.py) the visible cut error's median drops
+   from 1.5 to 1.2 cm.
 """
 
 from __future__ import annotations
@@ -54,7 +62,7 @@ from .camera import Camera
 from .lineofsight import NearestLookup as _NearestLookup
 from .lineofsight import free_space_image, kinect_sigma_z_m, visibility_matrix
 from .transforms import transform_points
-from .wcseg_refine import refine_cut
+from .wcseg_refine import refine_cut, snap_to_creases
 
 __all__ = [
     "LosParams",
@@ -373,13 +381,16 @@ def wcseg(
     p: LosParams,
     rng: np.random.Generator,
     refine: bool = True,
+    creases: bool = True,
 ) -> WcsegResult:
     """Segment one object's (n, 3) world-frame points into weakly convex parts.
 
     `free_depth` is the output of `free_space_image` for the frame (None when the cloud
     has no depth image; then only the normal test (b) is used). `refine`: move the cut
     of the point labels onto the line-of-sight boundary (`refine_cut`, step 8); False
-    leaves every point the label of its nearest sample.
+    leaves every point the label of its nearest sample. `creases` (with `refine`):
+    then move the cut onto the concave crease between the parts (`snap_to_creases`,
+    step 9).
     """
     pts = transform_points(camera.world2camera, np.asarray(points, dtype=np.float64))
     n = len(pts)
@@ -421,6 +432,12 @@ def wcseg(
                 pts, labels, samples, lab_s, nearest, sample_tree, lookup, surface,
                 normals, camera, free_depth, p,
             )  # fmt: skip
+            if creases:
+                sd, _ = sample_tree.query(samples, k=2, workers=1)
+                labels = snap_to_creases(
+                    pts, labels, surface, normals, surf_idx, tree,
+                    float(np.median(sd[:, 1])),
+                )
     return WcsegResult(
         labels=labels.astype(np.int64),
         n_parts=int(lab_s.max()) + 1 if m else 0,

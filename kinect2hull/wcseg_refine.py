@@ -140,3 +140,97 @@ def refine_cut(
     if len(np.unique(out)) < len(np.unique(labels)):  # a part vanished: keep the cut
         return labels
     return out
+
+
+CREASE_NEIGHBOURS = 8
+"""Neighbours per smoothed surface point in the crease graph."""
+CREASE_CONCAVE = 0.2
+"""An edge i-j of the crease graph is concave when (n_i - n_j) . (x_i - x_j) / |x_i -
+x_j| < -this (the normals turn toward each other by more than about 11 degrees; plane
+noise of the smoothed normals stays a few hundredths)."""
+CREASE_PENALTY_M = 0.05
+"""Extra length of a concave edge in the geodesic competition of `snap_to_creases`."""
+CREASE_ZONE = 2.0
+"""Points within this many sample spacings of another part's points may change part."""
+
+
+def snap_to_creases(
+    points: np.ndarray,
+    labels: np.ndarray,
+    surface: np.ndarray,
+    surface_normals: np.ndarray,
+    surface_index: np.ndarray,
+    surface_tree: cKDTree,
+    spacing: float,
+) -> np.ndarray:
+    """(n,) labels with the cut moved onto the concave crease between parts.
+
+    The smoothed surface points near the cut form a k-nearest-neighbour graph; an edge
+    is concave when the normals at its ends turn toward each other (`CREASE_CONCAVE`,
+    the local convexity test of LCCP, Stein et al. 2014) and then costs
+    `CREASE_PENALTY_M` more than its length. Surface points farther than
+    `CREASE_ZONE` sample spacings from every point of another part keep their part
+    (the cores); the others go to the core that reaches them by the shortest path
+    (multi-source Dijkstra). Where a concave crease separates the parts the boundary
+    lands on it; where none is visible (flush faces) it stays about in the middle of
+    the zone, where it was. Every input point takes the new label of its nearest
+    surface point when that one is in the zone.
+
+    points : (n, 3). labels : (n,) current labels. surface, surface_normals : (m, 3)
+    smoothed surface points and outward normals, surface_index : (m,) their indices
+    into `points`, surface_tree : KD-tree of points[surface_index]. spacing : sample
+    spacing (m).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n_parts = int(labels.max()) + 1
+    m = len(surface)
+    if n_parts < 2 or m < CREASE_NEIGHBOURS + 2 or spacing <= 0:
+        return labels
+    lab_s = labels[surface_index]
+    # distance of each surface point to the nearest surface point of another part
+    near_other = np.full(m, np.inf)
+    for c in range(n_parts):
+        mine = lab_s == c
+        if mine.all() or not mine.any():
+            continue
+        near_other[mine] = cKDTree(surface[~mine]).query(surface[mine], workers=1)[0]
+    zone = np.flatnonzero(near_other <= CREASE_ZONE * spacing)
+    if len(zone) == 0 or len(zone) == m:
+        return labels
+    # edges from every zone point to its neighbours (undirected below): the cores'
+    # inner edges never matter, every core point is a source at distance 0
+    k = CREASE_NEIGHBOURS
+    dist, nb = cKDTree(surface).query(surface[zone], k=k + 1, workers=1)
+    i = np.repeat(zone, k)
+    j = nb[:, 1:].reshape(-1)
+    length = np.maximum(dist[:, 1:].reshape(-1), 1e-9)
+    dvec = (surface[i] - surface[j]) / length[:, None]
+    conv = np.einsum("ij,ij->i", surface_normals[i] - surface_normals[j], dvec)
+    w = length + CREASE_PENALTY_M * (conv < -CREASE_CONCAVE)
+    graph = csr_matrix((w, (i, j)), shape=(m, m))
+    in_zone = np.zeros(m, dtype=bool)
+    in_zone[zone] = True
+    d, _, src = dijkstra(
+        graph,
+        directed=False,
+        indices=np.flatnonzero(~in_zone),
+        min_only=True,
+        return_predecessors=True,
+    )
+    new_s = lab_s.copy()
+    ok = in_zone & np.isfinite(d) & (src >= 0)
+    new_s[ok] = lab_s[src[ok]]
+    # every point whose nearest surface point is in the zone takes its new label
+    near = np.full(len(points), -1, dtype=np.int64)
+    near[surface_index] = np.arange(m)
+    rest = np.flatnonzero(near < 0)
+    if len(rest):
+        near[rest] = surface_tree.query(points[rest], workers=1)[1]
+    out = labels.copy()
+    moved = in_zone[near]
+    out[moved] = new_s[near[moved]]
+    if len(np.unique(out)) < n_parts:  # a part vanished: keep the cut
+        return labels
+    return out
