@@ -42,10 +42,10 @@ import kinect2hull.segment as seg  # noqa: E402
 from kinect2hull import pipeline, wcseg  # noqa: E402
 from kinect2hull.evaluate import (  # noqa: E402
     EvalConfig,
-    View,
     evaluate_hulls,
     surface_samples,
 )
+from kinect2hull.exchange.scene_json import read_ground_truth  # noqa: E402
 from kinect2hull.synth import SynthConfig  # noqa: E402
 
 
@@ -97,7 +97,7 @@ def visible_cut(points, truth_pts, truth_part, labels) -> float | None:
 def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
     folder = tmp / f"{layout}-{seed}"
     pipeline.run_synth(folder, SynthConfig(), seed, 1, layout=layout)
-    truth, surfaces, rest = bench_segment.truth_of(folder)
+    truth, view, support = read_ground_truth(folder / "scene.json")
     objs, cam, depth, plane = bench_segment.load(folder)
     cfg = seg.SegmentConfig()
     free = wcseg.free_space_image(depth, cfg.free_space_erode_px)
@@ -127,8 +127,7 @@ def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
             seg.wcseg = orig
         r = evaluate_hulls(hulls, truth, np.random.default_rng(0),
                            EvalConfig(n_volume_samples=20000, n_recall_samples=2000),
-                           view=View(cam.center_world, surfaces),
-                           support_plane=np.asarray(rest["support_plane"]))  # fmt: skip
+                           view=view, support_plane=support)  # fmt: skip
         for row in r["objects"]:
             if row["name"] in rows:
                 rows[row["name"]][f"hull_cut_{key}"] = row.get("cut_error_m")
