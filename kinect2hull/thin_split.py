@@ -25,7 +25,15 @@ points are split in two by a plane:
 - the two sides are completed and hulled again (`build`, the caller's own hull
   builder), and the split is kept only when the children's seen-free volume is at most
   `1 - min_gain` of the parent's; pieces recurse until small enough, below
-  `min_points`, or at `max_pieces` per part.
+  `min_points`, or at `max_pieces` per part;
+- when that fails (or no cut is predicted to gain), the children are instead the
+  parent hull's own two sides, each trimmed back from seen-free space
+  (`thin_trim.hull_kids`), for that cut or for the plane separating the hull's
+  seen-free samples from its hidden ones (`thin_trim.lda_cut`): a completion that
+  bridges seen-free space between its hidden lobes (a chair back completed under a
+  table) is regrown by every re-completion, but its own sides can be trimmed.
+
+Each final piece is trimmed as well (`thin_trim.trim_pieces`).
 
 Every visible point stays in exactly one piece and each piece's hull is built from
 its own points, so every observed point stays covered; hidden true surface between the
@@ -82,6 +90,10 @@ class ThinSplitParams:
     slat alone is already ~20 % seen-free there)."""
     cover_raw: bool = True
     """Grow each hull over its own raw points outside it (`cover_points`)."""
+    hull_cut: bool = True
+    """A plane cut first tries the parent hull's own two sides, each trimmed
+    (`thin_trim.cut_hull`: no new completion, so hidden volume is neither regrown nor
+    lost); only when they gain too little are the two sides completed again."""
     trim: bool = True
     """Cut each final piece's hull back from seen-free space by planes that keep its
     visible points (`thin_trim`)."""
@@ -405,39 +417,12 @@ def split_object(
         max_total=max_total,
     )
     if params.trim:
+        from .thin_trim import trim_pieces
+
         out = trim_pieces(lab, out, hull_points, points_world, space, int(obj_index))
     if params.cover_raw:
         out = cover_points(lab, out, points_world)
     return lab, out
-
-
-def trim_pieces(
-    labels: np.ndarray,
-    hulls: list[Hull],
-    hull_points: np.ndarray,
-    points: np.ndarray,
-    space: FreeSpace,
-    seed: int,
-    params: ThinSplitParams = ThinSplitParams(),
-) -> list[Hull]:
-    """Each hull trimmed by `thin_trim.trim_hull`, keeping its part's points (both the
-    positions it was built from and the raw ones); samples seeded by `seed`."""
-    from .thin_trim import trim_hull
-
-    rng = np.random.default_rng([seed, 1])
-    cam = space.camera
-    out = []
-    for h in hulls:
-        sel = labels == int(h.meta["part"])
-        vis = np.vstack([hull_points[sel], points[sel]])
-        frac, x, f = free_fraction(h, space, rng, params.n_samples)
-        if frac * h.volume_m3 <= params.min_free_volume_m3 or len(vis) < 4:
-            out.append(h)
-            continue
-        z = (vis - cam.center_world) @ cam.camera2world[:3, 2]
-        hh, _, _ = trim_hull(h, vis, x, f, float(np.median(z)) / cam.fx)
-        out.append(hh)
-    return out
 
 
 def cover_points(labels: np.ndarray, hulls: list[Hull], points: np.ndarray) -> list[Hull]:
@@ -498,7 +483,7 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
         view = view / max(float(np.linalg.norm(view)), 1e-12)
         cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
         if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
-            return None
+            return _hull_cut(sel, idx, h, x, f, pts, None, space, rng, p, parent_free)
         side = pts @ cut[0] <= cut[1]
         parts = [side, ~side]
     kids = []
@@ -508,9 +493,41 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
         try:
             hh = build(m, k)
         except DataError:
-            return None
+            kids = None
+            break
         fr, xx, ff = free_fraction(hh, space, rng, p.n_samples)
         kids.append((m, hh, fr, xx, ff))
-    if sum(kd[2] * kd[1].volume_m3 for kd in kids) > (1.0 - p.min_gain) * parent_free:
+    bar = (1.0 - p.min_gain) * parent_free
+    if kids is not None and _free_volume(kids) <= bar:
+        return kids
+    if gaps:
         return None
-    return kids
+    return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
+
+
+def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
+    """Children as the parent hull's own two sides, trimmed (`thin_trim.hull_kids`),
+    for the plane `cut` (when given) or else the plane separating the hull's
+    seen-free samples from its hidden ones (`thin_trim.lda_cut`); None when neither
+    gains `min_gain`."""
+    if not p.hull_cut:
+        return None
+    from .thin_trim import hull_kids, lda_cut
+
+    bar = (1.0 - p.min_gain) * parent_free
+    for c in (cut, "lda"):
+        if c is None:
+            continue
+        if c == "lda":
+            c = lda_cut(pts, x, f, p.min_points)
+            if c is None:
+                return None
+        side = pts @ c[0] <= c[1]
+        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, p.n_samples)
+        if kids is not None and _free_volume(kids) <= bar:
+            return kids
+    return None
+
+
+def _free_volume(kids) -> float:
+    return sum(kd[2] * kd[1].volume_m3 for kd in kids)

@@ -28,6 +28,17 @@ Only seen-free samples can pay for a cut, and every hidden sample removed costs
 `cost` of them: volume the camera could not see may be the object's hidden part, so
 it is given up only where it is a thin skin of a mostly seen-free region. Every
 visible point stays inside its hull.
+
+When the seen-free volume lies between two hidden lobes (a wedge), no half-space
+holding the visible points removes it. `cut_hull` then cuts the hull itself in two
+(each side keeps the parent's volume there and its own visible points) and trims each
+side; `lda_cut` places that cut between the seen-free and the hidden samples, and
+`hull_kids` makes the two sides into `thin_split` children.
+
+Measured (bench/real_frames.py, thin_split alone vs with hull cuts and trimming):
+seen-free share per frame 0.147 -> 0.032 (synthetic dining), 0.141 -> 0.041 (its
+static copy), 0.128 -> 0.095 (corridor with ceiling), 0.075 -> 0.069 (PCL), tabletop
+coverage unchanged (dev seeds 1-12: full coverage min 0.9905, none below 99 %).
 """
 
 from __future__ import annotations
@@ -38,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigError, DataError
+from .freespace import FreeSpace
 from .hullops import bounded_hull, polytope_from_planes
 from .hulls import Hull
 
@@ -143,6 +155,59 @@ def _lda(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.solve(cov, a.mean(axis=0) - b.mean(axis=0))
 
 
+def clip_hull(h: Hull, planes: np.ndarray, vis: np.ndarray) -> Hull | None:
+    """The hull of the polytope `planes @ [x, 1] <= 0` (h's planes and more) and of the
+    points of `vis` outside it (raw positions h does not hold), named and labelled as
+    `h`; None when `vis` has no point strictly inside or a visible point is lost."""
+    inner = np.all(vis @ planes[:, :3].T + planes[:, 3] < -1e-9, axis=1)
+    if not inner.any():
+        return None
+    try:
+        verts = polytope_from_planes(planes, vis[inner].mean(axis=0))
+        out = ~np.all(vis @ planes[:, :3].T + planes[:, 3] <= 0.0, axis=1)
+        hh = bounded_hull(
+            np.vstack([verts, vis[out]]),
+            h.id,
+            h.object,
+            margin_m=0.0,
+            max_vertices=int(h.meta.get("max_vertices", 64)),
+            n_points=int(len(vis)),
+            meta=dict(h.meta),
+        )
+    except DataError:
+        return None
+    if not np.all(hh.contains(vis, 1e-7)):
+        return None  # a vertex cap or rounding lost a visible point
+    return hh
+
+
+def cut_hull(
+    h: Hull,
+    normal: np.ndarray,
+    offset: float,
+    vis: np.ndarray,
+    side: np.ndarray,
+    samples: np.ndarray,
+    free: np.ndarray,
+    pixel_m: float,
+    params: TrimParams = TrimParams(),
+) -> list[tuple[Hull, np.ndarray, np.ndarray]] | None:
+    """The two sides of `h` cut by the plane `normal.x = offset` (no new completion:
+    each side is the parent hull's own volume there), each trimmed (`trim_hull`)
+    keeping its visible points `vis[side]` / `vis[~side]` (`side`: normal.x <= offset);
+    with the parent's `samples` on that side. None when a side cannot be built."""
+    n = np.asarray(normal, dtype=np.float64)
+    below = samples @ n <= offset
+    out = []
+    for sgn, vs, sm in ((1.0, vis[side], below), (-1.0, vis[~side], ~below)):
+        planes = np.vstack([h.planes, np.append(sgn * n, -sgn * offset)])
+        hh = clip_hull(h, planes, vs)
+        if hh is None:
+            return None
+        out.append(trim_hull(hh, vs, samples[sm], free[sm], pixel_m, params))
+    return out
+
+
 def trim_hull(
     h: Hull,
     visible: np.ndarray,
@@ -174,27 +239,10 @@ def trim_hull(
         if nf < params.min_free_share * n0 or nh * params.cost > nf:
             break
         new = np.vstack([planes, np.append(n, -c)])
-        inner = np.all(vis @ new[:, :3].T + new[:, 3] < -1e-9, axis=1)
-        if not inner.any():
+        hh = clip_hull(h, new, vis)
+        if hh is None:
             break
-        try:
-            verts = polytope_from_planes(new, vis[inner].mean(axis=0))
-            # the visible points the hull did not hold (raw positions): kept as well
-            out = ~np.all(vis @ new[:, :3].T + new[:, 3] <= 0.0, axis=1)
-            hh = bounded_hull(
-                np.vstack([verts, vis[out]]),
-                h.id,
-                h.object,
-                margin_m=0.0,
-                max_vertices=int(h.meta.get("max_vertices", 64)),
-                n_points=h.n_points,
-                meta=dict(h.meta),
-            )
-        except DataError:
-            break
-        if not np.all(hh.contains(vis, 1e-7)):
-            break  # a vertex cap or rounding lost a visible point: stop here
-        planes, h, added = new, hh, added + 1
+        planes, h, added = new, dataclasses.replace(hh, n_points=h.n_points), added + 1
         keep = x @ n <= c
         x, f = x[keep], f[keep]
         if not f.any():
@@ -202,3 +250,80 @@ def trim_hull(
     if added:
         h = dataclasses.replace(h, meta={**h.meta, "trim_planes": added})
     return h, x, f
+
+
+def trim_pieces(
+    labels: np.ndarray,
+    hulls: list[Hull],
+    hull_points: np.ndarray,
+    points: np.ndarray,
+    space: FreeSpace,
+    seed: int,
+    n_samples: int = 1200,
+    min_free_volume_m3: float = 2e-4,
+) -> list[Hull]:
+    """Each hull trimmed by `thin_trim.trim_hull`, keeping its part's points (both the
+    positions it was built from and the raw ones); samples seeded by `seed`."""
+    from .thin_split import free_fraction
+
+    rng = np.random.default_rng([seed, 1])
+    cam = space.camera
+    out = []
+    for h in hulls:
+        sel = labels == int(h.meta["part"])
+        vis = np.vstack([hull_points[sel], points[sel]])
+        frac, x, f = free_fraction(h, space, rng, n_samples)
+        if frac * h.volume_m3 <= min_free_volume_m3 or len(vis) < 4:
+            out.append(h)
+            continue
+        z = (vis - cam.center_world) @ cam.camera2world[:3, 2]
+        hh, _, _ = trim_hull(h, vis, x, f, float(np.median(z)) / cam.fx)
+        out.append(hh)
+    return out
+
+
+def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples: int):
+    """The children of a plane cut as the parent hull's two sides, each trimmed
+    (`thin_trim.cut_hull`), their seen-free share measured afresh; None when a side
+    cannot be built."""
+    from .thin_split import free_fraction
+
+    cam = space.camera
+    z = (pts - cam.center_world) @ cam.camera2world[:3, 2]
+    sides = cut_hull(h, cut[0], cut[1], pts, side, x, f, float(np.median(z)) / cam.fx)
+    if sides is None:
+        return None
+    kids = []
+    for s, (hh, _, _) in zip((side, ~side), sides, strict=True):
+        m = np.zeros(len(sel), dtype=bool)
+        m[idx[s]] = True
+        fr, xx, ff = free_fraction(hh, space, rng, n_samples)
+        kids.append((m, hh, fr, xx, ff))
+    return kids
+
+
+def lda_cut(
+    pts: np.ndarray, samples: np.ndarray, free: np.ndarray, min_points: int
+) -> tuple[np.ndarray, float] | None:
+    """(normal, offset) of the plane best separating a hull's seen-free samples from
+    its hidden ones: normal along Fisher's discriminant, offset where the fewest
+    samples fall on the wrong side, with at least `min_points` of the visible points
+    `pts` on either side; None when there is no such plane."""
+    f = np.asarray(free, dtype=bool)
+    if np.count_nonzero(f) < 4 or np.count_nonzero(~f) < 4 or len(pts) < 2 * min_points:
+        return None
+    w = _lda(samples[f], samples[~f])
+    w = w / np.linalg.norm(w)
+    s = samples @ w
+    order = np.argsort(s, kind="stable")
+    ss, ff = s[order], f[order]
+    # threshold after sample j: hidden at or below it are right, free above it right
+    right = np.cumsum(~ff) + (np.count_nonzero(ff) - np.cumsum(ff))
+    t = 0.5 * (ss + np.append(ss[1:], ss[-1]))
+    pv = np.sort(pts @ w)
+    lo, hi = pv[min_points - 1], pv[len(pv) - min_points]  # both sides keep min_points
+    ok = (t >= lo) & (t < hi) & (np.append(ss[1:], np.inf) > ss)
+    if not ok.any():
+        return None
+    j = int(np.argmax(np.where(ok, right, -1)))
+    return w, float(t[j])

@@ -9,7 +9,13 @@ import pytest
 
 from kinect2hull.errors import ConfigError
 from kinect2hull.hullops import bounded_hull
-from kinect2hull.thin_trim import TrimParams, best_plane, trim_hull
+from kinect2hull.thin_trim import (
+    TrimParams,
+    best_plane,
+    cut_hull,
+    lda_cut,
+    trim_hull,
+)
 
 BOX = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
 
@@ -116,7 +122,8 @@ def slab():
 def test_trim_pieces_cuts_a_completion_grown_into_seen_free_space(slab):
     """A hull grown 25 cm toward the camera (space it saw empty) is cut back to the
     board; every point stays inside and the hidden back is kept."""
-    from kinect2hull.thin_split import free_fraction, trim_pieces
+    from kinect2hull.thin_split import free_fraction
+    from kinect2hull.thin_trim import trim_pieces
 
     pts, space = slab
     eye = space.camera.center_world
@@ -135,3 +142,28 @@ def test_trim_pieces_cuts_a_completion_grown_into_seen_free_space(slab):
     # deterministic
     (again,) = trim_pieces(lab, [h], pts, pts, space, seed=0)
     assert np.array_equal(again.vertices, out.vertices)
+
+
+def test_lda_cut_separates_free_from_hidden_samples():
+    h, _, x, rng = _setup()
+    vis = rng.random((400, 3))  # visible points on both sides of the boundary
+    free = x[:, 2] + 0.3 * x[:, 0] > 0.6
+    n, c = lda_cut(vis, x, free, min_points=30)
+    n = n * np.sign(n[2])
+    assert np.allclose(n / n[2], [0.3, 0.0, 1.0], atol=0.08)
+    wrong = (x @ n > c) != free
+    assert wrong.mean() < 0.03
+    # no plane leaves min_points visible points on both sides
+    assert lda_cut(vis[:10], x, free, min_points=30) is None
+
+
+def test_cut_hull_sides_partition_the_parent_and_keep_their_points():
+    h, _, x, rng = _setup()
+    vis = rng.random((400, 3))
+    n, c = np.array([0.0, 0.0, 1.0]), 0.4
+    side = vis @ n <= c
+    free = np.zeros(len(x), bool)
+    (a, xa, _), (b, xb, _) = cut_hull(h, n, c, vis, side, x, free, 0.002)
+    assert a.volume_m3 == pytest.approx(0.4) and b.volume_m3 == pytest.approx(0.6)
+    assert np.all(a.contains(vis[side])) and np.all(b.contains(vis[~side]))
+    assert len(xa) + len(xb) == len(x) and np.all(a.contains(xa, 1e-9))
