@@ -24,12 +24,24 @@ Definitions (all world frame, metres):
   first true surface more than the noise band (`seen_free_tol_m` + `seen_free_sigma`
   sigma_z(range): the band the segmentation itself allows) beyond x (exact ray casting
   of every scene mesh, so it is the geometry's free space, not the pixel grid's).
-- cut_error_m (multi-part objects, whose parts the scene lists): every true surface
-  sample goes to the assigned hull it lies deepest in, every hull to the true part that
-  holds most of its samples; a sample whose hull belongs to another part is mislabelled
-  and its distance to the nearest surface sample of another part (the true boundary)
-  is its cut error; the 95th percentile is reported (0 when nothing is mislabelled,
-  None when fewer hulls than parts were assigned: no cut was made).
+- cut_error_m (multi-part objects, whose parts the scene lists): every assigned hull
+  belongs to the true part that holds most of its volume (the Monte-Carlo samples of
+  the assignment above); a true surface sample is mislabelled when no hull of its own
+  part contains it but a hull of another part does, and its distance to the nearest
+  surface sample of another part (the true boundary) is its cut error; the 95th
+  percentile is reported (0 when nothing is mislabelled, None when fewer hulls than
+  parts were assigned: no cut was made). Samples no hull contains are coverage
+  misses, not cut errors. Hulls of touching parts overlap where completion extends
+  one part into space the camera cannot see (behind it, into the other part): a
+  sample inside its own part's hull is not mislabelled because another part's hull
+  reaches over it too.
+- cut_error_deepest_m: the previous definition, kept for comparison: every sample goes
+  to the assigned hull it lies deepest in, every hull to the part holding most of its
+  samples. It counts such overlaps as mislabelling: with every visible point given
+  its true part (an oracle segmentation, random layouts 1-16 + l-endon +
+  touching-boxes, 28 two-part objects) its median is 6.4 cm (1 object within 1 cm),
+  cut_error_m's is 0 (16 within 1 cm; the others are parts whose own hull leaves
+  some of their hidden surface to the other part's hull).
 """
 
 from __future__ import annotations
@@ -263,8 +275,10 @@ def evaluate_hulls(
     surf = [s for s, _ in surf_lab]
     assigned: list[list[Hull]] = [[] for _ in objects]
     phantom: list[str] = []
+    inner_of: dict[int, np.ndarray] = {}  # id(hull) -> its samples (for cut_error_m)
     for h in hulls:
         inner = sample_in_hull(h, config.n_hull_samples, rng)
+        inner_of[id(h)] = inner
         share = np.array(
             [occupancy(o, inner).mean() if len(inner) else 0.0 for o in objects]
         )
@@ -320,7 +334,10 @@ def evaluate_hulls(
                 seen_free_volume(mine, view, rng, config) / row["true_volume_m3"], 4
             )
         if o.parts:
-            row["cut_error_m"] = cut_error(mine, s, lab)
+            row["cut_error_m"] = cut_error(
+                mine, s, lab, [part_of_hull(o, inner_of[id(h)]) for h in mine]
+            )
+            row["cut_error_deepest_m"] = cut_error(mine, s, lab)
     out = {
         "objects": rows,
         "phantom_hulls": len(phantom),
@@ -352,9 +369,28 @@ def seen_free_volume(
     return box * float(np.count_nonzero(free)) / config.n_volume_samples
 
 
-def cut_error(hulls: list[Hull], samples: np.ndarray, part: np.ndarray) -> float | None:
+def part_of_hull(obj: TrueObject, inner: np.ndarray) -> int:
+    """The part of `obj` holding most of the hull samples `inner`; -1 when none holds
+    any (a hull assigned by touching the surface only)."""
+    share = [_mesh_occupancy(v, f, inner).mean() if len(inner) else 0.0
+             for v, f in obj.parts]  # fmt: skip
+    return int(np.argmax(share)) if max(share, default=0.0) > 0 else -1
+
+
+def cut_error(
+    hulls: list[Hull],
+    samples: np.ndarray,
+    part: np.ndarray,
+    hull_part: list[int] | None = None,
+) -> float | None:
     """95th-percentile distance (m) of mislabelled surface samples from the true part
-    boundary (module docstring); None when fewer hulls than true parts."""
+    boundary (module docstring); None when fewer hulls than true parts.
+
+    hull_part : the true part of each hull (`part_of_hull`, -1 = none): cut_error_m,
+        a sample is mislabelled when no hull of its part contains it and a hull of
+        another part does. None: cut_error_deepest_m, each sample to the hull it lies
+        deepest in and each hull to the part holding most of its samples.
+    """
     n_parts = int(part.max()) + 1 if len(part) else 0
     if len(hulls) < n_parts or n_parts < 2:
         return None
@@ -362,11 +398,17 @@ def cut_error(hulls: list[Hull], samples: np.ndarray, part: np.ndarray) -> float
 
     # deepest-inside hull per sample (largest negative plane distance)
     depth = np.stack([-h.signed_distance_bound(samples) for h in hulls], axis=1)
-    win = np.argmax(depth, axis=1)
-    counts = np.zeros((len(hulls), n_parts), np.int64)
-    np.add.at(counts, (win, part), 1)
-    hull_part = np.argmax(counts, axis=1)
-    wrong = hull_part[win] != part
+    if hull_part is None:
+        win = np.argmax(depth, axis=1)
+        counts = np.zeros((len(hulls), n_parts), np.int64)
+        np.add.at(counts, (win, part), 1)
+        wrong = np.argmax(counts, axis=1)[win] != part
+    else:
+        hp = np.asarray(hull_part, np.int64)
+        inside = depth >= -INSIDE_TOL_M
+        own = (inside & (hp[None, :] == part[:, None])).any(axis=1)
+        other = (inside & (hp[None, :] != part[:, None])).any(axis=1)
+        wrong = ~own & other
     if not wrong.any():
         return 0.0
     dist = np.full(len(samples), np.inf)
