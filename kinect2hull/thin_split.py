@@ -484,6 +484,10 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
         cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
         if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
             return _hull_cut(sel, idx, h, x, f, pts, None, space, rng, p, parent_free)
+        if h.meta.get("hull_cut"):
+            # a side of a parent hull holds that hull's completion: completing a part
+            # of its points again would give up the hidden volume it holds
+            return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
         side = pts @ cut[0] <= cut[1]
         parts = [side, ~side]
     kids = []
@@ -523,7 +527,7 @@ def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
             if c is None:
                 return None
         side = pts @ c[0] <= c[1]
-        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, p.n_samples)
+        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, p.n_samples, bar)
         if kids is not None and _free_volume(kids) <= bar:
             return kids
     return None

@@ -47,6 +47,8 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError, DataError
 from .freespace import FreeSpace
@@ -87,27 +89,47 @@ def best_plane(
     keep_m: float,
     cost: float,
     min_free: int = 1,
+    compiled: bool = True,
 ) -> tuple[np.ndarray, float, int, int] | None:
     """(normal, offset, free removed, hidden removed) of the best cut `n.x <= c` over
     the unit `normals` (k, 3): the one maximising `free removed - cost * hidden
     removed`, c at least max(n.visible) + keep_m; None when no cut removes at least
     `min_free` seen-free samples and more than it costs.
 
-    Only the samples beyond a normal's c0 can be removed, so a normal with fewer than
-    `min_free` free samples there is skipped without sorting."""
+    A normal's gain is at most its free samples beyond c0, so the normals are scanned
+    most promising first and the scan stops at one that cannot beat the best so far
+    (ties: the lower index wins). `compiled` runs the scan in `_scan_kernel` (numba),
+    else in numpy (`_scan_numpy`, the reference the tests compare it with)."""
     if len(samples) == 0 or len(normals) == 0:
         return None
     c0 = (visible @ normals.T).max(axis=0) + keep_m  # (k,)
     s = samples @ normals.T  # (n, k)
-    beyond = s > c0[None, :]
-    n_free = np.count_nonzero(beyond & free[:, None], axis=0)
-    best: tuple[float, int, float] | None = None  # (gain, normal, offset)
-    for k in np.flatnonzero(n_free >= max(min_free, 1)):
-        m = beyond[:, k]
+    n_free = np.count_nonzero((s > c0[None, :]) & free[:, None], axis=0)
+    cand = np.flatnonzero(n_free >= max(min_free, 1))
+    order = cand[np.argsort(-n_free[cand], kind="stable")]
+    scan = _scan_kernel if compiled else _scan_numpy
+    g, k, c = scan(s, free, c0, float(cost), n_free, order)
+    if k < 0 or g <= 0:
+        return None
+    removed = s[:, k] > c
+    nf = int(np.count_nonzero(removed & free))
+    if nf < min_free:
+        return None
+    return normals[k], float(c), nf, int(np.count_nonzero(removed & ~free))
+
+
+def _scan_numpy(s, free, c0, cost, n_free, order):
+    """(gain, normal index, offset) of the best cut over the normals `order`; index -1
+    when none."""
+    best_g, best_k, best_c = -np.inf, -1, 0.0
+    for k in order:
+        if best_k >= 0 and (n_free[k] < best_g or (n_free[k] == best_g and k > best_k)):
+            break
+        m = s[:, k] > c0[k]
         sk = s[m, k]
-        order = np.argsort(-sk, kind="stable")
-        ss = sk[order]
-        gain = np.cumsum(np.where(free[m][order], 1.0, -cost))
+        o = np.argsort(-sk, kind="stable")
+        ss = sk[o]
+        gain = np.cumsum(np.where(free[m][o], 1.0, -cost))
         # a cut just below the j-th largest projection removes samples 0..j: it lies
         # midway to the next one (all beyond c0 here) or at c0 after the last, and
         # only between distinct projections (ties are cut together)
@@ -118,41 +140,99 @@ def best_plane(
             continue
         g = np.where(ok, gain, -np.inf)
         j = int(np.argmax(g))
-        if best is None or g[j] > best[0]:
-            best = (float(g[j]), int(k), float(cj[j]))
-    if best is None or best[0] <= 0:
-        return None
-    _, k, c = best
-    removed = s[:, k] > c
-    nf = int(np.count_nonzero(removed & free))
-    if nf < min_free:
-        return None
-    return normals[k], c, nf, int(np.count_nonzero(removed & ~free))
+        if best_k < 0 or g[j] > best_g or (g[j] == best_g and k < best_k):
+            best_g, best_k, best_c = float(g[j]), int(k), float(cj[j])
+    return best_g, best_k, best_c
 
 
-def _candidates(h: Hull, visible: np.ndarray, x: np.ndarray, f: np.ndarray):
+@njit(cache=True)
+def _scan_kernel(s, free, c0, cost, n_free, order):  # pragma: no cover - compiled
+    """`_scan_numpy`, compiled: the same cuts, the same ties."""
+    n = s.shape[0]
+    best_g, best_k, best_c = -np.inf, -1, 0.0
+    vals = np.empty(n)
+    fr = np.empty(n, dtype=np.bool_)
+    for k in order:
+        if best_k >= 0 and (n_free[k] < best_g or (n_free[k] == best_g and k > best_k)):
+            break
+        m = 0
+        for i in range(n):
+            if s[i, k] > c0[k]:
+                vals[m] = s[i, k]
+                fr[m] = free[i]
+                m += 1
+        o = np.argsort(-vals[:m], kind="mergesort")
+        g = 0.0
+        kg, kc, found = -np.inf, 0.0, False
+        for j in range(m):
+            v = vals[o[j]]
+            g += 1.0 if fr[o[j]] else -cost
+            nxt = vals[o[j + 1]] if j + 1 < m else c0[k]
+            cj = max(0.5 * (v + nxt), c0[k])
+            if v > cj and v > nxt and (not found or g > kg):
+                kg, kc, found = g, cj, True
+        if found and (best_k < 0 or kg > best_g or (kg == best_g and k < best_k)):
+            best_g, best_k, best_c = kg, k, kc
+    return best_g, best_k, best_c
+
+
+class _Visible:
+    """What the cut candidates need of a piece's visible points, computed once: their
+    hull vertices (the maximum of any projection is attained there), mean, principal
+    axes and second moments."""
+
+    def __init__(self, vis: np.ndarray) -> None:
+        self.mean = vis.mean(axis=0)
+        c = vis - self.mean
+        _, _, self.axes = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
+        try:
+            self.extreme = vis[ConvexHull(vis).vertices]
+        except QhullError:
+            self.extreme = vis
+        self.n, self.sum, self.outer = len(vis), vis.sum(axis=0), vis.T @ vis
+
+
+def _candidates(
+    planes: np.ndarray, v: _Visible, x: np.ndarray, f: np.ndarray, keep_m: float
+):
     """Unit normals to try: the hull's facets, both signs of the visible points'
     principal axes (a flat visible surface's normal cuts a completion grown off its
-    face), and the direction from the visible points to the seen-free samples."""
-    c = visible - visible.mean(axis=0)
-    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
-    cands = [h.planes[:, :3], vt, -vt]
-    if f.any():
-        d = x[f].mean(axis=0) - visible.mean(axis=0)
+    face), the direction from the visible points to the seen-free samples, and the
+    discriminants of the seen-free samples against the hidden ones (with and
+    without the visible points)."""
+    # a facet within keep_m of the visible points has nothing beyond its cut
+    pl = np.unique(np.round(planes, 9), axis=0)
+    reach = -pl[:, 3] - (v.extreme @ pl[:, :3].T).max(axis=0)
+    cands = [pl[reach > keep_m, :3], v.axes, -v.axes]
+    nf = int(np.count_nonzero(f))
+    if nf:
+        xf, xh = x[f], x[~f]
+        d = xf.mean(axis=0) - v.mean
         if np.linalg.norm(d) > 1e-9:
             cands.append(d[None, :])
-        if np.count_nonzero(f) >= 4 and np.count_nonzero(~f) >= 4:
-            cands.append(_lda(x[f], x[~f])[None, :])
-            cands.append(_lda(x[f], np.vstack([x[~f], visible]))[None, :])
+        if nf >= 4 and len(xh) >= 4:
+            a = _moments(xf.sum(axis=0), xf.T @ xf, nf)
+            sh, oh = xh.sum(axis=0), xh.T @ xh
+            cands.append(_lda(a, _moments(sh, oh, len(xh)))[None, :])
+            b = _moments(sh + v.sum, oh + v.outer, len(xh) + v.n)
+            cands.append(_lda(a, b)[None, :])
     n = np.vstack(cands)
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
-def _lda(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Fisher's discriminant direction from the points `b` toward the points `a`."""
-    cov = np.cov(a, rowvar=False) + np.cov(b, rowvar=False)
-    cov += np.eye(3) * (1e-9 + 1e-6 * np.trace(cov))
-    return np.linalg.solve(cov, a.mean(axis=0) - b.mean(axis=0))
+def _moments(total: np.ndarray, outer: np.ndarray, n: int):
+    """(mean, covariance as np.cov) of n points from their sum and sum of outer
+    products."""
+    mean = total / n
+    return mean, (outer - n * np.outer(mean, mean)) / max(n - 1, 1)
+
+
+def _lda(a, b) -> np.ndarray:
+    """Fisher's discriminant direction from the set `b` toward the set `a`, each given
+    as (mean, covariance)."""
+    cov = a[1] + b[1]
+    cov = cov + np.eye(3) * (1e-9 + 1e-6 * np.trace(cov))
+    return np.linalg.solve(cov, a[0] - b[0])
 
 
 def clip_hull(h: Hull, planes: np.ndarray, vis: np.ndarray) -> Hull | None:
@@ -181,6 +261,42 @@ def clip_hull(h: Hull, planes: np.ndarray, vis: np.ndarray) -> Hull | None:
     return hh
 
 
+def trim_cuts(
+    planes: np.ndarray,
+    vis: np.ndarray,
+    samples: np.ndarray,
+    free: np.ndarray,
+    pixel_m: float,
+    params: TrimParams = TrimParams(),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cuts (m, 4), samples, free) of the trimming of the polytope `planes` (module
+    docstring), decided on the samples alone: each cut removes its samples, and the
+    candidate facets are `planes` and the cuts so far (one that is no longer a facet
+    has no sample beyond it, or is a cut like any other)."""
+    x, f = samples, free
+    n0 = len(x)
+    cuts = np.zeros((0, 4))
+    if n0 == 0 or len(vis) < 4 or not f.any():
+        return cuts, x, f
+    keep_m = params.keep_px * pixel_m
+    v = _Visible(vis)
+    min_free = int(np.ceil(params.min_free_share * n0))
+    for _ in range(params.max_planes):
+        cands = _candidates(np.vstack([planes, cuts]), v, x, f, keep_m)
+        cut = best_plane(v.extreme, cands, x, f, keep_m, params.cost, min_free)
+        if cut is None:
+            break
+        n, c, nf, nh = cut
+        if nf < min_free or nh * params.cost > nf:
+            break
+        cuts = np.vstack([cuts, np.append(n, -c)])
+        keep = x @ n <= c
+        x, f = x[keep], f[keep]
+        if not f.any():
+            break
+    return cuts, x, f
+
+
 def cut_hull(
     h: Hull,
     normal: np.ndarray,
@@ -191,21 +307,42 @@ def cut_hull(
     free: np.ndarray,
     pixel_m: float,
     params: TrimParams = TrimParams(),
+    max_free_m3: float | None = None,
 ) -> list[tuple[Hull, np.ndarray, np.ndarray]] | None:
     """The two sides of `h` cut by the plane `normal.x = offset` (no new completion:
-    each side is the parent hull's own volume there), each trimmed (`trim_hull`)
+    each side is the parent hull's own volume there), each trimmed (`trim_cuts`)
     keeping its visible points `vis[side]` / `vis[~side]` (`side`: normal.x <= offset);
-    with the parent's `samples` on that side. None when a side cannot be built."""
+    with the parent's `samples` on that side. None when a side cannot be built, or
+    when the seen-free volume the trimmed sides keep (their free samples' share of
+    `h`'s volume) is above `max_free_m3`: then no hull is built at all."""
     n = np.asarray(normal, dtype=np.float64)
     below = samples @ n <= offset
-    out = []
+    plans = []
     for sgn, vs, sm in ((1.0, vis[side], below), (-1.0, vis[~side], ~below)):
         planes = np.vstack([h.planes, np.append(sgn * n, -sgn * offset)])
-        hh = clip_hull(h, planes, vs)
+        xs, fs = samples[sm], free[sm]
+        plans.append(
+            (planes, vs, xs, fs, *trim_cuts(planes, vs, xs, fs, pixel_m, params))
+        )
+    if max_free_m3 is not None and len(samples):
+        kept = sum(int(np.count_nonzero(p[-1])) for p in plans)
+        if kept * h.volume_m3 / len(samples) > max_free_m3:
+            return None
+    out = []
+    for planes, vs, xs, fs, cuts, xt, ft in plans:
+        hh = clip_hull(h, np.vstack([planes, cuts]), vs) if len(cuts) else None
+        if hh is not None:
+            out.append((replace_meta(hh, trim_planes=len(cuts)), xt, ft))
+            continue
+        hh = clip_hull(h, planes, vs)  # untrimmed, or the trimmed polytope failed
         if hh is None:
             return None
-        out.append(trim_hull(hh, vs, samples[sm], free[sm], pixel_m, params))
+        out.append((hh, xs, fs))
     return out
+
+
+def replace_meta(h: Hull, **kw) -> Hull:
+    return dataclasses.replace(h, meta={**h.meta, **kw})
 
 
 def trim_hull(
@@ -216,40 +353,22 @@ def trim_hull(
     pixel_m: float,
     params: TrimParams = TrimParams(),
 ) -> tuple[Hull, np.ndarray, np.ndarray]:
-    """(hull, samples, free) after up to `max_planes` trimming cuts (module docstring);
+    """(hull, samples, free) after up to `max_planes` trimming cuts (`trim_cuts`);
     `samples` (n, 3) uniform in `h` with their seen-free mask `free`, `visible` the
     points every cut keeps, `pixel_m` the size of a pixel at the piece's depth. The
     hull is returned unchanged (the same object) when no cut qualifies."""
     vis = np.asarray(visible, dtype=np.float64).reshape(-1, 3)
     x = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
     f = np.asarray(free, dtype=bool)
-    n0 = len(x)
-    if n0 == 0 or len(vis) < 4 or not f.any():
-        return h, x, f
-    keep_m = params.keep_px * pixel_m
     planes = np.asarray(h.planes, dtype=np.float64)
-    added = 0
-    for _ in range(params.max_planes):
-        min_free = int(np.ceil(params.min_free_share * n0))
-        cands = _candidates(h, vis, x, f)
-        cut = best_plane(vis, cands, x, f, keep_m, params.cost, min_free)
-        if cut is None:
-            break
-        n, c, nf, nh = cut
-        if nf < params.min_free_share * n0 or nh * params.cost > nf:
-            break
-        new = np.vstack([planes, np.append(n, -c)])
-        hh = clip_hull(h, new, vis)
-        if hh is None:
-            break
-        planes, h, added = new, dataclasses.replace(hh, n_points=h.n_points), added + 1
-        keep = x @ n <= c
-        x, f = x[keep], f[keep]
-        if not f.any():
-            break
-    if added:
-        h = dataclasses.replace(h, meta={**h.meta, "trim_planes": added})
-    return h, x, f
+    cuts, xs, fs = trim_cuts(planes, vis, x, f, pixel_m, params)
+    if len(cuts) == 0:
+        return h, x, f
+    hh = clip_hull(h, np.vstack([planes, cuts]), vis)
+    if hh is None:
+        return h, x, f
+    hh = dataclasses.replace(hh, n_points=h.n_points)
+    return replace_meta(hh, trim_planes=len(cuts)), xs, fs
 
 
 def trim_pieces(
@@ -282,19 +401,22 @@ def trim_pieces(
     return out
 
 
-def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples: int):
+def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples, max_free_m3):
     """The children of a plane cut as the parent hull's two sides, each trimmed
-    (`thin_trim.cut_hull`), their seen-free share measured afresh; None when a side
-    cannot be built."""
+    (`cut_hull`), their seen-free share measured afresh; None when a side cannot be
+    built or the trimmed sides keep more than `max_free_m3` seen-free (judged on the
+    parent's samples, before any hull is built)."""
     from .thin_split import free_fraction
 
     cam = space.camera
     z = (pts - cam.center_world) @ cam.camera2world[:3, 2]
-    sides = cut_hull(h, cut[0], cut[1], pts, side, x, f, float(np.median(z)) / cam.fx)
+    px = float(np.median(z)) / cam.fx
+    sides = cut_hull(h, cut[0], cut[1], pts, side, x, f, px, max_free_m3=max_free_m3)
     if sides is None:
         return None
     kids = []
     for s, (hh, _, _) in zip((side, ~side), sides, strict=True):
+        hh = replace_meta(hh, hull_cut=True)  # cut further only by hull cuts
         m = np.zeros(len(sel), dtype=bool)
         m[idx[s]] = True
         fr, xx, ff = free_fraction(hh, space, rng, n_samples)
@@ -312,7 +434,10 @@ def lda_cut(
     f = np.asarray(free, dtype=bool)
     if np.count_nonzero(f) < 4 or np.count_nonzero(~f) < 4 or len(pts) < 2 * min_points:
         return None
-    w = _lda(samples[f], samples[~f])
+    a, b = samples[f], samples[~f]
+    w = _lda(
+        _moments(a.sum(axis=0), a.T @ a, len(a)), _moments(b.sum(axis=0), b.T @ b, len(b))
+    )
     w = w / np.linalg.norm(w)
     s = samples @ w
     order = np.argsort(s, kind="stable")

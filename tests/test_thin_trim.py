@@ -167,3 +167,23 @@ def test_cut_hull_sides_partition_the_parent_and_keep_their_points():
     assert a.volume_m3 == pytest.approx(0.4) and b.volume_m3 == pytest.approx(0.6)
     assert np.all(a.contains(vis[side])) and np.all(b.contains(vis[~side]))
     assert len(xa) + len(xb) == len(x) and np.all(a.contains(xa, 1e-9))
+
+
+def test_compiled_scan_finds_the_numpy_cuts():
+    """`best_plane`'s compiled scan and its numpy reference agree exactly, ties too
+    (coarse projections make many)."""
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        n, k = int(rng.integers(5, 400)), int(rng.integers(1, 30))
+        x = np.round(rng.random((n, 3)), 1 + trial % 3)
+        normals = rng.normal(size=(k, 3))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        vis = rng.random((20, 3)) * 0.4
+        free = rng.random(n) < rng.random()
+        args = (vis, normals, x, free, 0.01 * (trial % 2), 1.0 + trial % 4)
+        for min_free in (1, 5):
+            a = best_plane(*args, min_free=min_free, compiled=True)
+            b = best_plane(*args, min_free=min_free, compiled=False)
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
