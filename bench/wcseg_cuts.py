@@ -107,7 +107,8 @@ def layout_rows(layout: str, seed: int, tmp: Path) -> list[dict]:
     rows = {t.name: {"layout": layout, "seed": seed, "name": t.name, "kind": t.kind}
             for t in truth if t.parts}  # fmt: skip
     for key in SETTINGS:
-        kw = {"refine": key != "off", "creases": key == "on"}
+        kw = {"refine": key != "off"}
+        cfg = seg.SegmentConfig(snap_creases=key == "on")
         for o in objs:
             if len(o.points_world) < cfg.min_segment_points:
                 continue

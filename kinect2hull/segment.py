@@ -83,6 +83,11 @@ class SegmentConfig:
     """Parts with fewer samples than this fraction join the part they see best."""
     max_surface_points: int = 1000
     """Points per object used as the surface for the normal test (random subset)."""
+    snap_creases: bool = False
+    """Snap wcseg's cut to the concave crease between parts (`wcseg_refine.
+    snap_to_creases`, wcseg step 9): visible cut error median 1.5 -> 1.2 cm on the
+    random tabletops, but the hulls of some named layouts get worse (see wcseg);
+    False leaves the line-of-sight refined cut."""
     max_parts: int = -1
     """Cap on parts per object for wcseg (-1 = no cap); extra parts merge best-first."""
     completion: str = "extrude"

@@ -47,7 +47,11 @@ Steps (one object, all vectorised; everything in the camera frame):
    path. Line of sight barely tells a shallow crease (a 1-2 cm step, a cylinder's
    grazing side against a box) from noise; the normals turn there all the same. On
    the random tabletops (bench/wcseg_cuts.py) the visible cut error's median drops
-   from 1.5 to 1.2 cm.
+   from 1.5 to 1.2 cm. Off by default (`LosParams.snap_creases`,
+   `SegmentConfig.snap_creases`): inside the band where the smoothed normals turn it
+   may hand a ~1 cm sliver of one part's face to the other, and completion answers
+   with a hull bulging over that part's seen top (named touching-boxes coverage
+   0.9988 -> 0.9879, laptop seen-free 0.73 -> 1.87 of its volume).
 """
 
 from __future__ import annotations
@@ -96,6 +100,7 @@ class LosParams:
     n_clusters_max: int
     min_part_fraction: float
     max_surface_points: int
+    snap_creases: bool = False
 
 
 @dataclass(frozen=True)
@@ -381,16 +386,15 @@ def wcseg(
     p: LosParams,
     rng: np.random.Generator,
     refine: bool = True,
-    creases: bool = True,
 ) -> WcsegResult:
     """Segment one object's (n, 3) world-frame points into weakly convex parts.
 
     `free_depth` is the output of `free_space_image` for the frame (None when the cloud
     has no depth image; then only the normal test (b) is used). `refine`: move the cut
     of the point labels onto the line-of-sight boundary (`refine_cut`, step 8); False
-    leaves every point the label of its nearest sample. `creases` (with `refine`):
-    then move the cut onto the concave crease between the parts (`snap_to_creases`,
-    step 9).
+    leaves every point the label of its nearest sample. With `refine` and
+    `p.snap_creases` the cut is then snapped to the concave crease between the parts
+    (`snap_to_creases`, step 9).
     """
     pts = transform_points(camera.world2camera, np.asarray(points, dtype=np.float64))
     n = len(pts)
@@ -432,7 +436,7 @@ def wcseg(
                 pts, labels, samples, lab_s, nearest, sample_tree, lookup, surface,
                 normals, camera, free_depth, p,
             )  # fmt: skip
-            if creases:
+            if p.snap_creases:
                 sd, _ = sample_tree.query(samples, k=2, workers=1)
                 labels = snap_to_creases(
                     pts, labels, surface, normals, surf_idx, tree,

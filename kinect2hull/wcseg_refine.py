@@ -172,9 +172,10 @@ def snap_to_creases(
     `CREASE_ZONE` sample spacings from every point of another part keep their part
     (the cores); the others go to the core that reaches them by the shortest path
     (multi-source Dijkstra). Where a concave crease separates the parts the boundary
-    lands on it; where none is visible (flush faces) it stays about in the middle of
-    the zone, where it was. Every input point takes the new label of its nearest
-    surface point when that one is in the zone.
+    lands in the band where the smoothed normals turn (about one normal-fit radius,
+    ~1 cm: inside it the path lengths decide); where none is visible (flush faces) it
+    stays about in the middle of the zone, where it was. Every input point takes the
+    new label of its nearest surface point when that one is in the zone.
 
     points : (n, 3). labels : (n,) current labels. surface, surface_normals : (m, 3)
     smoothed surface points and outward normals, surface_index : (m,) their indices

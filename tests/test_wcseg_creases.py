@@ -17,8 +17,9 @@ import trimesh
 from raycast_scenes import kinect_camera, render
 from scipy.spatial import cKDTree
 
+from kinect2hull.segment import SegmentConfig
 from kinect2hull.solids import make_leaning_pair, place
-from kinect2hull.wcseg import smooth_and_normals
+from kinect2hull.wcseg import free_space_image, smooth_and_normals, wcseg
 from kinect2hull.wcseg_refine import CREASE_ZONE, snap_to_creases
 
 SPACING_M = 0.015  # about wcseg's sample spacing on a 20 cm object
@@ -106,7 +107,7 @@ def leaning():
         trimesh.sample.sample_surface(m, 40000, seed=k)[0] for k, m in enumerate(parts)
     ]
     d = np.stack([cKDTree(s).query(pts, workers=1)[0] for s in samp], axis=1)
-    return pts, np.argmin(d, axis=1), d, eye
+    return pts, np.argmin(d, axis=1), d, eye, fr
 
 
 @pytest.mark.parametrize("into", [0, 1])
@@ -114,7 +115,7 @@ def test_noisy_kinect_cut_pushed_off_the_crease_comes_back(leaning, into):
     """Kinect noise (ray-cast frame): labels pushed 1.5 cm into part `into` across the
     cylinder-box crease come back to within about 1 cm of the true boundary (measured:
     82 -> 20 and 102 -> 24 mislabelled points, p95 1.5 -> 0.75 cm)."""
-    pts, truth, d, eye = leaning
+    pts, truth, d, eye, _ = leaning
     other = 1 - into
     lab = truth.copy()
     # points of part `into` within 1.5 cm of the other part's surface take its label
@@ -128,3 +129,22 @@ def test_noisy_kinect_cut_pushed_off_the_crease_comes_back(leaning, into):
     assert w0 > 60 and err0 > 0.012
     assert w.sum() < 0.4 * w0, (w0, w.sum())
     assert err < 0.01, (err0, err)
+
+
+def test_wcseg_with_the_snap_cuts_closer_to_the_crease(leaning):
+    """The whole segmentation on the leaning pair: with the snap
+    (SegmentConfig.snap_creases) fewer points lie far on the wrong side than with the
+    line-of-sight refinement alone (measured p95 1.20 -> 0.81 cm)."""
+    pts, truth, d, _, fr = leaning
+    errs = []
+    for snap in (False, True):
+        cfg = SegmentConfig(snap_creases=snap)
+        free = free_space_image(fr.depth_m, cfg.free_space_erode_px)
+        res = wcseg(pts, fr.camera, free, cfg.los_params(), np.random.default_rng(0))
+        assert res.n_parts == 2
+        lab = res.labels
+        to = {c: int(np.bincount(truth[lab == c], minlength=2).argmax())
+              for c in np.unique(lab)}  # fmt: skip
+        w = np.array([to[c] for c in lab]) != truth
+        errs.append(np.percentile(d[np.arange(len(pts)), 1 - truth][w], 95))
+    assert errs[1] < 0.8 * errs[0] and errs[1] < 0.01, errs
