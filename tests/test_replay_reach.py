@@ -227,3 +227,36 @@ def test_arc_without_an_entry_at_its_start_is_still_followed(monkeypatch):
     assert m["status"] == "completed"
     assert m["fraction_of_contour_followed"] >= 0.98
     assert m["penetrations"] == 0
+
+
+def test_approach_near_the_reach_limit_descends_onto_the_contour():
+    """On an object's far side near the reach limit, the descent target outside the
+    contour (approach_margin_m farther out) is out of reach: the approach descends
+    onto the contour sample itself instead of skipping the arc."""
+    from kinect2hull.sim.reach import Approaches
+    from kinect2hull.sim.replay_script import OperatorConfig
+
+    op = OperatorConfig()
+    planner = Planner(MODEL, sim.HullSet.from_hulls([]), (), TOOL, ReachConfig())
+    z = 0.07
+    zl = z + op.approach_height_m
+
+    def ok(rho):
+        return planner.reach(np.array([rho, 0.0, zl])).ok
+
+    lo, hi = 0.6, 0.95  # bisect the reach limit along +x at the descent height
+    assert ok(lo) and not ok(hi)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    rho = lo - 0.004  # the contour sample: just inside the limit
+    pts = np.array([[rho, 0.0]])
+    nrm = np.array([[1.0, 0.0]])  # outward = away from the base
+    r = planner.reach(np.array([rho, 0.0, z]))
+    assert r.ok
+    assert not ok(rho + op.approach_margin_m)  # the usual target is out of reach
+    b = Approaches(planner, op, CLEARANCE, 0.10)
+    res, why = b.approach(pts, nrm, r.q[None, :], np.array([r.tilt_rad]), 0, z)
+    assert res is not None, why
+    low, via = res
+    assert np.linalg.norm(low.p[:2] - pts[0]) < 1e-9 and low.p[2] >= zl - 1e-9

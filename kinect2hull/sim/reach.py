@@ -297,18 +297,24 @@ class Approaches:
         of an arc) the low pose need only be reachable: the hand is wherever the
         controller let it slide, the straight way up must be reachable and the via
         point clear."""
-        p_low = np.r_[
-            pts[i] + nrm[i] * self.op.approach_margin_m, z + self.op.approach_height_m
-        ]
         # the descent target only has to be outside the clearance band (the controller
-        # keeps it); the via points above keep the start margin too
-        low, why = self.pose(p_low, q[i], tilt[i], -math.inf if lift else self.clear)
-        if low is None:
-            return None, f"{'end' if lift else 'start'} pose: {why}"
-        via, why = self.via_above(low, -math.inf if lift else None)
-        if via is None:
-            return None, why
-        return (low, via), ""
+        # keeps it); the via points above keep the start margin too. Near the reach
+        # limit the target outside the contour may be too far (the far side of an
+        # object): then on the contour itself, then higher (the JACO reaches farther
+        # nearer its shoulder height)
+        m, h = self.op.approach_margin_m, self.op.approach_height_m
+        first = ""
+        for margin, height in ((m, h), (0.0, h), (m, 2.0 * h), (0.0, 2.0 * h)):
+            p_low = np.r_[pts[i] + nrm[i] * margin, z + height]
+            low, why = self.pose(p_low, q[i], tilt[i], -math.inf if lift else self.clear)
+            if low is None:
+                why = f"{'end' if lift else 'start'} pose: {why}"
+            else:
+                via, why = self.via_above(low, -math.inf if lift else None)
+                if via is not None:
+                    return (low, via), ""
+            first = first or why
+        return None, first
 
     def transit(self, a: Waypoint, b: Waypoint) -> tuple[list[Waypoint] | None, str]:
         """Via points after a that lead to b: [b], or [mid, b] around the base."""
