@@ -509,29 +509,17 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
     return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
 
 
-def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
-    """Children as the parent hull's own two sides, trimmed (`thin_trim.hull_kids`),
-    for the plane `cut` (when given) or else the plane separating the hull's
-    seen-free samples from its hidden ones (`thin_trim.lda_cut`); None when neither
-    gains `min_gain`."""
-    if not p.hull_cut:
-        return None
-    from .thin_trim import hull_kids, lda_cut
-
-    bar = (1.0 - p.min_gain) * parent_free
-    for c in (cut, "lda"):
-        if c is None:
-            continue
-        if c == "lda":
-            c = lda_cut(pts, x, f, p.min_points)
-            if c is None:
-                return None
-        side = pts @ c[0] <= c[1]
-        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, p.n_samples, bar)
-        if kids is not None and _free_volume(kids) <= bar:
-            return kids
-    return None
-
-
 def _free_volume(kids) -> float:
     return sum(kd[2] * kd[1].volume_m3 for kd in kids)
+
+
+def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
+    """`thin_trim.hull_cut_children` when `hull_cut` is on, else None."""
+    if not p.hull_cut:
+        return None
+    from .thin_trim import hull_cut_children
+
+    bar = (1.0 - p.min_gain) * parent_free
+    return hull_cut_children(
+        sel, idx, h, x, f, pts, cut, space, rng, bar, p.min_points, p.n_samples
+    )

@@ -452,3 +452,24 @@ def lda_cut(
         return None
     j = int(np.argmax(np.where(ok, right, -1)))
     return w, float(t[j])
+
+
+def hull_cut_children(
+    sel, idx, h, x, f, pts, cut, space, rng, bar, min_points, n_samples
+):
+    """`thin_split` children as the parent hull's own two sides, trimmed
+    (`hull_kids`), for the plane `cut` (when given) or else the plane separating the
+    hull's seen-free samples from its hidden ones (`lda_cut`); None when neither
+    keeps at most `bar` (m^3) seen-free."""
+    for c in (cut, "lda"):
+        if c is None:
+            continue
+        if c == "lda":
+            c = lda_cut(pts, x, f, min_points)
+            if c is None:
+                return None
+        side = pts @ c[0] <= c[1]
+        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, n_samples, bar)
+        if kids is not None and sum(k[2] * k[1].volume_m3 for k in kids) <= bar:
+            return kids
+    return None
