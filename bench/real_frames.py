@@ -227,6 +227,27 @@ def run_frame(
     return out
 
 
+def _set_thin_split(spec: str) -> None:
+    """Make `spec` ("key=val,...", ThinSplitParams fields) the parameters the segment
+    stage's thin split uses in this process (it takes the defaults of
+    `thin_split.split_object`; SegmentConfig has no field for them)."""
+    import dataclasses
+
+    from kinect2hull import thin_split
+
+    fields = {f.name: f for f in dataclasses.fields(thin_split.ThinSplitParams)}
+    kw: dict = {}
+    for item in spec.split(","):
+        key, _, val = item.partition("=")
+        if key not in fields:
+            raise SystemExit(f"--thin-split: unknown field {key!r}")
+        cur = getattr(thin_split.ThinSplitParams(), key)
+        kw[key] = val == "True" if isinstance(cur, bool) else type(cur)(val)
+    d = list(thin_split.split_object.__defaults__)
+    d[0] = thin_split.ThinSplitParams(**kw)
+    thin_split.split_object.__defaults__ = tuple(d)
+
+
 def _peer_summary(ok: list[dict]) -> dict:
     """Medians of the fixed-rules peer and the ratio of the medians (the time
     target: median_cpu_ratio <= 1)."""
@@ -253,8 +274,17 @@ def main() -> None:
     ap.add_argument(
         "--no-peer", action="store_true", help="skip the fixed-rules timing peer"
     )
+    ap.add_argument(
+        "--thin-split",
+        default="",
+        metavar="KEY=VAL,...",
+        help="ThinSplitParams fields for this run (e.g. hull_cut=False,trim=False: "
+        "the plane cuts alone, as before thin_trim)",
+    )
     args = ap.parse_args()
     only = set(args.only.split(",")) if args.only else None
+    if args.thin_split:
+        _set_thin_split(args.thin_split)
 
     jobs = [(f.name, lambda f=f: _load_real(f)) for f in REAL]
     jobs += [(n, lambda n=n: _frame_from_room(n, 0)) for n in SYNTH]
@@ -309,6 +339,7 @@ def main() -> None:
             round(float(np.median([v["cpu_ms"] for v in ok])), 1) if ok else None
         ),
         **_peer_summary(ok),
+        "thin_split": args.thin_split or "default",
     }
     print(json.dumps(doc, indent=1))
 

@@ -57,3 +57,17 @@ def test_run_frame_times_the_fixed_rules_peer(rf):
     assert out["support_ok"] is True
     off = rf.run_frame(cloud, up, kind, d, 1, None, peer=False)
     assert off["cpu_ms_fixed_rules"] is None
+
+
+def test_thin_split_override_sets_the_segment_stage_defaults(rf):
+    from kinect2hull import thin_split
+
+    saved = thin_split.split_object.__defaults__
+    try:
+        rf._set_thin_split("hull_cut=False,trim=False,max_pieces=4")
+        p = thin_split.split_object.__defaults__[0]
+        assert (p.hull_cut, p.trim, p.max_pieces) == (False, False, 4)
+        with pytest.raises(SystemExit):
+            rf._set_thin_split("no_such_field=1")
+    finally:
+        thin_split.split_object.__defaults__ = saved
