@@ -24,10 +24,14 @@ Definitions (all world frame, metres):
   first true surface more than the noise band (`seen_free_tol_m` + `seen_free_sigma`
   sigma_z(range): the band the segmentation itself allows) beyond x (exact ray casting
   of every scene mesh, so it is the geometry's free space, not the pixel grid's).
-- cut_error_m (multi-part objects, whose parts the scene lists): every assigned hull
-  belongs to the true part that holds most of its volume (the Monte-Carlo samples of
-  the assignment above); a true surface sample is mislabelled when no hull of its own
-  part contains it but a hull of another part does, and its distance to the nearest
+- cut_error_m (multi-part objects, whose parts the scene lists): a true surface
+  sample is mislabelled when no hull of its own part contains it but a hull of another
+  part does; each assigned hull belongs to the part that leaves the fewest samples
+  mislabelled (every mapping of hulls to parts is tried, up to `MAX_PART_MAPPINGS`;
+  beyond that, and on ties, the part holding most of the hull's volume, from the
+  Monte-Carlo samples of the assignment above: a hull built from one part's points
+  whose completion swells into the other part's hidden volume is still the first
+  part's). A mislabelled sample's distance to the nearest
   surface sample of another part (the true boundary) is its cut error; the 95th
   percentile is reported (0 when nothing is mislabelled, None when fewer hulls than
   parts were assigned: no cut was made). Samples no hull contains are coverage
@@ -369,6 +373,38 @@ def seen_free_volume(
     return box * float(np.count_nonzero(free)) / config.n_volume_samples
 
 
+MAX_PART_MAPPINGS = 4096
+"""Most hull-to-part mappings `cut_error` tries (2 parts: up to 12 hulls)."""
+
+
+def _best_mapping(inside: np.ndarray, part: np.ndarray, n_parts: int, first: np.ndarray):
+    """(h,) part of each hull leaving the fewest mislabelled samples (module doc);
+    `first` (the volume mapping) wins ties, and is kept beyond MAX_PART_MAPPINGS."""
+    import itertools
+
+    h = inside.shape[1]
+    if n_parts**h > MAX_PART_MAPPINGS:
+        return first
+    # samples grouped by (part, set of hulls holding them): a few hundred groups
+    key = np.column_stack([part, inside]).astype(np.int64)
+    groups, counts = np.unique(key, axis=0, return_counts=True)
+    gpart, gin = groups[:, 0], groups[:, 1:].astype(bool)
+
+    def n_wrong(hp):
+        mine = hp[None, :] == gpart[:, None]
+        own = (gin & mine).any(axis=1)
+        other = (gin & ~mine).any(axis=1)
+        return int(counts[~own & other].sum())
+
+    best, best_n = first, n_wrong(first)
+    for hp in itertools.product(range(n_parts), repeat=h):
+        hp = np.asarray(hp, np.int64)
+        n = n_wrong(hp)
+        if n < best_n:
+            best, best_n = hp, n
+    return best
+
+
 def part_of_hull(obj: TrueObject, inner: np.ndarray) -> int:
     """The part of `obj` holding most of the hull samples `inner`; -1 when none holds
     any (a hull assigned by touching the surface only)."""
@@ -386,9 +422,10 @@ def cut_error(
     """95th-percentile distance (m) of mislabelled surface samples from the true part
     boundary (module docstring); None when fewer hulls than true parts.
 
-    hull_part : the true part of each hull (`part_of_hull`, -1 = none): cut_error_m,
-        a sample is mislabelled when no hull of its part contains it and a hull of
-        another part does. None: cut_error_deepest_m, each sample to the hull it lies
+    hull_part : the part holding most of each hull's volume (`part_of_hull`, -1 =
+        none): cut_error_m, a sample is mislabelled when no hull of its part contains
+        it and a hull of another part does, hulls mapped to parts as the module
+        docstring says. None: cut_error_deepest_m, each sample to the hull it lies
         deepest in and each hull to the part holding most of its samples.
     """
     n_parts = int(part.max()) + 1 if len(part) else 0
@@ -404,8 +441,8 @@ def cut_error(
         np.add.at(counts, (win, part), 1)
         wrong = np.argmax(counts, axis=1)[win] != part
     else:
-        hp = np.asarray(hull_part, np.int64)
         inside = depth >= -INSIDE_TOL_M
+        hp = _best_mapping(inside, part, n_parts, np.asarray(hull_part, np.int64))
         own = (inside & (hp[None, :] == part[:, None])).any(axis=1)
         other = (inside & (hp[None, :] != part[:, None])).any(axis=1)
         wrong = ~own & other

@@ -71,3 +71,16 @@ def test_strip_taken_from_the_other_part_is_its_width():
 def test_one_hull_for_two_parts_is_no_cut():
     row = _row([_hull(A_LO, B_HI, "ab")])
     assert row["cut_error_m"] is None and row["cut_error_deepest_m"] is None
+
+
+def test_a_hull_swollen_into_the_other_part_is_still_its_parts():
+    """B's hull reaches over all of A (most of its volume lies in A, as a completion
+    extruded into A's hidden volume would); A's own hull is exact: no wrong cut."""
+    big_a, b_lo = (0.15, 0.1, 0.1), (0.15, 0.0, 0.0)
+    a, b = _box(A_LO, big_a), _box(b_lo, B_HI)
+    obj = TrueObject("pair", np.vstack([a[0], b[0]]),
+                     np.vstack([a[1], b[1] + len(a[0])]), parts=(a, b))  # fmt: skip
+    hulls = [_hull(A_LO, big_a, "a"), _hull((-0.005, -0.005, -0.005), (0.205, 0.105,
+             0.105), "b")]  # fmt: skip
+    r = evaluate_hulls(hulls, [obj], np.random.default_rng(0), CFG)["objects"][0]
+    assert r["cut_error_m"] == 0.0
