@@ -44,7 +44,7 @@ Definitions (all world frame, metres):
   samples. It counts such overlaps as mislabelling: with every visible point given
   its true part (an oracle segmentation, random layouts 1-16 + l-endon +
   touching-boxes, 28 two-part objects) its median is 6.4 cm (1 object within 1 cm),
-  cut_error_m's is 0 (16 within 1 cm; the others are parts whose own hull leaves
+  cut_error_m's is 0 (19 within 1 cm; the others are parts whose own hull leaves
   some of their hidden surface to the other part's hull).
 """
 
