@@ -1,7 +1,8 @@
 """Benchmark of wcseg's multi-part cuts: where the cut lies, with and without the
 refinements of the cut, on generated tabletops. Settings: "off" (every point the label
 of its nearest sample), "los" (the line-of-sight refinement `wcseg_refine.refine_cut`),
-"on" (that plus the crease snap `wcseg_refine.snap_to_creases`, the default).
+"on" (that plus the crease snap `wcseg_refine.snap_to_creases`,
+SegmentConfig.snap_creases, off by default).
 
 For every two-part object (L, touching boxes, standing and leaning pairs) of the
 random layouts (seeds as bench/segment.py) and the named ones, two figures per setting:
