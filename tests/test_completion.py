@@ -84,16 +84,19 @@ def test_plane_completion_and_no_support_plane(frames):
 
 
 def test_margin_inflates_and_keeps_cap(frames):
+    # one hull per part on both sides: thin-piece splitting answers the inflated
+    # hull's larger seen-free share with other pieces (tested in test_thin_split.py)
     mesh, fr = frames["box"]
+    plain = SegmentConfig(thin_split=False)
     base = decompose_objects(
         fr.objects,
         fr.camera,
         fr.depth_m,
         fr.support_plane,
-        SegmentConfig(),
+        plain,
         np.random.default_rng(0),
     )
-    cfg = dataclasses.replace(SegmentConfig(), margin_m=0.02, max_vertices=32)
+    cfg = dataclasses.replace(plain, margin_m=0.02, max_vertices=32)
     big = decompose_objects(
         fr.objects, fr.camera, fr.depth_m, fr.support_plane, cfg, np.random.default_rng(0)
     )
