@@ -256,7 +256,10 @@ def test_approach_near_the_reach_limit_descends_onto_the_contour():
     assert r.ok
     assert not ok(rho + op.approach_margin_m)  # the usual target is out of reach
     b = Approaches(planner, op, CLEARANCE, 0.10)
-    res, why = b.approach(pts, nrm, r.q[None, :], np.array([r.tilt_rad]), 0, z)
+    res, why = b.approach(
+        pts, nrm, r.q[None, :], np.array([r.tilt_rad]), 0, z, fallback=True
+    )
+    assert b.approach(pts, nrm, r.q[None, :], np.array([r.tilt_rad]), 0, z)[0] is None
     assert res is not None, why
     low, via = res
     assert np.linalg.norm(low.p[:2] - pts[0]) < 1e-9 and low.p[2] >= zl - 1e-9

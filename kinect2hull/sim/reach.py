@@ -292,19 +292,25 @@ class Approaches:
                     return v, ""
         return None, f"no clear via point above ({why})"
 
-    def approach(self, pts, nrm, q, tilt, i, z, lift: bool = False) -> tuple:
+    def approach(
+        self, pts, nrm, q, tilt, i, z, lift: bool = False, fallback: bool = False
+    ) -> tuple:
         """(low, via) for contour sample i, or (None, reason). For a lift (the end
         of an arc) the low pose need only be reachable: the hand is wherever the
         controller let it slide, the straight way up must be reachable and the via
         point clear."""
         # the descent target only has to be outside the clearance band (the controller
-        # keeps it); the via points above keep the start margin too. Near the reach
-        # limit the target outside the contour may be too far (the far side of an
-        # object): then on the contour itself, then higher (the JACO reaches farther
-        # nearer its shoulder height)
+        # keeps it); the via points above keep the start margin too. With `fallback`
+        # (for an arc no sample of which has such an approach): near the reach limit
+        # the target outside the contour may be too far (an object's far side), so on
+        # the contour itself, then higher (the JACO reaches farther nearer its
+        # shoulder height)
         m, h = self.op.approach_margin_m, self.op.approach_height_m
         first = ""
-        for margin, height in ((m, h), (0.0, h), (m, 2.0 * h), (0.0, 2.0 * h)):
+        tries = [(m, h)]
+        if fallback:
+            tries += [(0.0, h), (m, 2.0 * h), (0.0, 2.0 * h)]
+        for margin, height in tries:
             p_low = np.r_[pts[i] + nrm[i] * margin, z + height]
             low, why = self.pose(p_low, q[i], tilt[i], -math.inf if lift else self.clear)
             if low is None:

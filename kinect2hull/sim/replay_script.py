@@ -406,10 +406,15 @@ def build_script(
             else:  # the entry nearest the arc's start, anywhere in it
                 order = list(idx)
             found, why = None, "no candidate"
-            for i in order:
-                res, why = b.approach(pts, nrm, qs, tilts, i, z)
-                if res is not None:
-                    found = (i, *res)
+            # the usual descent first, anywhere along the arc; then the fallbacks
+            for fb in (False, True):
+                for i in order:
+                    res, w = b.approach(pts, nrm, qs, tilts, i, z, fallback=fb)
+                    if res is not None:
+                        found = (i, *res)
+                        break
+                    why = w if not fb else why  # the usual descent's reason
+                if found is not None:
                     break
             if found is None:
                 skip(name, obj, arc_len, f"no clear approach anywhere along it ({why})")
