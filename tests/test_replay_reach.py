@@ -164,7 +164,7 @@ class _FakeApproaches:
     def __init__(self, no_entry: set[int], no_lift: set[int]):
         self.no_entry, self.no_lift = no_entry, no_lift
 
-    def approach(self, pts, nrm, q, tilt, i, z, lift=False):
+    def approach(self, pts, nrm, q, tilt, i, z, lift=False, fallback=False):
         if i in (self.no_lift if lift else self.no_entry):
             return None, "blocked"
         w = Waypoint(np.r_[pts[i], z], np.zeros(6), 0.0)
@@ -210,7 +210,7 @@ def test_arc_without_an_entry_at_its_start_is_still_followed(monkeypatch):
     orig = reach_mod.Approaches.approach
     seen: list[int] = []
 
-    def approach(self, pts, nrm, q, tilt, i, z, lift=False):
+    def approach(self, pts, nrm, q, tilt, i, z, lift=False, fallback=False):
         if not lift:
             seen.append(i)
             if len(seen) <= 12:  # the first candidates (nearest the arc's start)
