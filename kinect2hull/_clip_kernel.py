@@ -91,6 +91,8 @@ def clip_paths(
                         blk = True
                     if not mine and dr <= 0:
                         blk = True
+            if mode == MODE_SWEEP and not ok:
+                blk = True  # outside the image nothing is seen hidden
             if blk:
                 first = k
                 break

@@ -158,7 +158,8 @@ class FreeSpace:
             mine = own_part.take(flat)
             dn = self.near.reshape(-1).take(flat).astype(np.float64)
             hidden = (dn > 0) & (dn < z - band)
-            return out | (ok & ~mine & ~hidden), ok & mine
+            # (outside the image nothing is seen to hide anything: a sweep stops)
+            return out | ~ok | (ok & ~mine & ~hidden), ok & mine
         out |= ok & (dr > 0) & (np.abs(dr - z) <= band) & ~mine
         # a pixel without depth beside an object is mostly the IR projector's shadow
         # on the background (the camera sees that surface, unlit): no path enters it

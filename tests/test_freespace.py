@@ -198,3 +198,23 @@ def test_compiled_clip_equals_the_numpy_reference():
         frac = np.linalg.norm(got - a, axis=1) / np.linalg.norm(b - a, axis=1)
         assert np.count_nonzero((frac > 0.01) & (frac < 0.99)) > 10
     assert moved > 100
+
+
+def test_a_sweep_stops_at_the_image_border():
+    """Behind a near occluder that fills the image, a sweep goes on through the hidden
+    space, but not past the image border: outside the frame nothing is seen to hide
+    anything (a box cut by the border is not grown out of the picture)."""
+    depth = np.full((H, W), 0.5)  # an occluder in front of everything
+    owner = np.zeros((H, W), np.int32)
+    fs = _space(depth, owner)
+    own = pixel_mask(np.array([60 * W + 150]), W, H)  # the part: near the right edge
+    a = _at(150, 60, 1.5)[None, :]
+    right = _at(W + 40, 60, 1.5)[None, :]  # 40 px beyond the right border
+    left = _at(100, 60, 1.5)[None, :]
+    step = 1.5 / F  # one pixel at the part's depth, as completion samples sweeps
+    for clip in (fs.clip, fs.clip_reference):
+        end_r = clip(a, right, step, owner_id=0, own_part=own)
+        end_l = clip(a, left, step, owner_id=0, own_part=own)
+        u_r = F * (-end_r[0, 1]) / end_r[0, 0] + (W - 1) / 2  # world -y = optical x
+        assert W - 2 <= u_r < W  # up to the last column, not beyond
+        assert np.allclose(end_l, left)  # inward the hidden space goes on
