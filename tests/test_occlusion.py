@@ -20,11 +20,11 @@ from kinect2hull.segment import ObjectCloud, SegmentConfig, decompose_objects
 from kinect2hull.synth import SynthConfig
 
 
-def _frame(tmp_path_factory, layout: str):
+def _frame(tmp_path_factory, layout: str, seed: int = 0):
     """A rendered layout through the filters: (cloud, filter result, objects, truth,
     view) -- the truth and view from its scene.json."""
-    out = tmp_path_factory.mktemp(layout)
-    pipeline.run_synth(out, SynthConfig(), 0, 1, layout=layout)
+    out = tmp_path_factory.mktemp(f"{layout}{seed}")
+    pipeline.run_synth(out, SynthConfig(), seed, 1, layout=layout)
     cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
     res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
     objs = [
@@ -107,16 +107,7 @@ def l_behind_its_upright(tmp_path_factory):
     box hides the low box's far end; only a strip of the low box beside the upright
     is seen, and the seam of holes the edge filters leave at the upright's top edge
     lies between that strip and the upright's shadow."""
-    out = tmp_path_factory.mktemp("random109")
-    pipeline.run_synth(out, SynthConfig(), 109, 1, layout="random")
-    cloud = pipeline.load_frame(pipeline.resolve_frame(out), IngestConfig())
-    res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
-    objs = [
-        ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
-        for k, o in enumerate(res.objects)
-    ]
-    truth, view, _ = read_ground_truth(out / "scene.json")
-    return cloud, res, objs, truth, view
+    return _frame(tmp_path_factory, "random", 109)
 
 
 def _l_coverage(frame, **kw) -> float:
