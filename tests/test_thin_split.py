@@ -11,17 +11,13 @@ space), so the test measures the splitting, not the completion rules.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
+from synth_frames import object_before_panel
 
 from kinect2hull.errors import ConfigError
-from kinect2hull.freespace import FreeSpace, free_depth_image
 from kinect2hull.hullops import bounded_hull
-from kinect2hull.ingest import cloud_from_depth
 from kinect2hull.rooms import _box, _merge
-from kinect2hull.synth import Scene, SynthConfig, render, table_and_floor
 from kinect2hull.thin_split import (
     ThinSplitParams,
     cover_points,
@@ -49,20 +45,8 @@ def _comb():
 @pytest.fixture(scope="module")
 def comb():
     """(points (n, 3) of the comb, FreeSpace of the frame)."""
-    table, floor = table_and_floor((1.4, 1.2), (0.0, 0.0))
-    panel = _box("panel", (-0.35, 0.0, 0.3), (0.02, 1.2, 0.6))
-    obj = _comb()
-    scene = Scene(objects=[obj], table=table, floor=floor, structures=[panel])
-    cfg = replace(SynthConfig(), eye_m=(1.0, 0.15, 0.35), target_m=(0.0, 0.0, 0.2))
-    r = render(scene, cfg, np.random.default_rng(0))
-    cloud = cloud_from_depth(r.depth_raw, r.camera)
-    lo, hi = obj.mesh.bounds
-    sel = r.hit_id.reshape(-1)[cloud.pixel_index] == 0
-    sel &= np.all((cloud.points_world > lo - 0.01) & (cloud.points_world < hi + 0.01), 1)
-    pts = cloud.points_world[sel][::2]  # every other point: enough, and faster
-    depth = np.nan_to_num(cloud.depth_m.astype(np.float32))
-    space = FreeSpace(free_depth_image(depth, 2), r.camera, 0.006, 3.0, raw=depth)
-    return pts, space
+    pts, space = object_before_panel(_comb(), (1.0, 0.15, 0.35), (0.0, 0.0, 0.2))
+    return pts[::2], space  # every other point: enough, and faster
 
 
 def _builder(pts, space):

@@ -97,26 +97,12 @@ def test_trim_params_are_checked(kw):
 def slab():
     """(points of a rendered upright slab, FreeSpace of the frame): a board 4 cm
     thick on a table, a panel behind it."""
-    from dataclasses import replace
+    from synth_frames import object_before_panel
 
-    from kinect2hull.freespace import FreeSpace, free_depth_image
-    from kinect2hull.ingest import cloud_from_depth
     from kinect2hull.rooms import _box
-    from kinect2hull.synth import Scene, SynthConfig, render, table_and_floor
 
-    table, floor = table_and_floor((1.4, 1.2), (0.0, 0.0))
-    obj = _box("board", (0.0, 0.0, 0.15), (0.04, 0.3, 0.3))
-    panel = _box("panel", (-0.35, 0.0, 0.3), (0.02, 1.2, 0.6))
-    scene = Scene(objects=[obj], table=table, floor=floor, structures=[panel])
-    cfg = replace(SynthConfig(), eye_m=(1.0, 0.15, 0.45), target_m=(0.0, 0.0, 0.15))
-    r = render(scene, cfg, np.random.default_rng(0))
-    cloud = cloud_from_depth(r.depth_raw, r.camera)
-    lo, hi = obj.mesh.bounds
-    sel = r.hit_id.reshape(-1)[cloud.pixel_index] == 0
-    sel &= np.all((cloud.points_world > lo - 0.01) & (cloud.points_world < hi + 0.01), 1)
-    depth = np.nan_to_num(cloud.depth_m.astype(np.float32))
-    space = FreeSpace(free_depth_image(depth, 2), r.camera, 0.006, 3.0, raw=depth)
-    return cloud.points_world[sel], space
+    board = _box("board", (0.0, 0.0, 0.15), (0.04, 0.3, 0.3))
+    return object_before_panel(board, (1.0, 0.15, 0.45), (0.0, 0.0, 0.15))
 
 
 def test_trim_pieces_cuts_a_completion_grown_into_seen_free_space(slab):
