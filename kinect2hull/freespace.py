@@ -32,6 +32,22 @@ from .camera import Camera
 from .lineofsight import kinect_sigma_z_m
 
 
+def _min_valid(depth_m: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """(min, bad): the smallest *valid* depth within (2r+1)^2 pixels of each pixel
+    (inf where there is none) as float32, and the (h, w) mask of pixels without a
+    valid depth of their own (NaN, inf, 0 and negative: no return)."""
+    import cv2
+
+    d = np.asarray(depth_m, dtype=np.float32)
+    bad = ~((d > 0) & (d < np.inf))
+    big = d.copy()
+    big[bad] = np.inf
+    if r > 0:
+        k = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        big = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
+    return big, bad
+
+
 def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
     """(h, w) float32: each valid pixel's depth replaced by the smallest *valid* depth
     within (2r+1)^2 pixels; 0 where the pixel itself has no depth (unknown).
@@ -41,15 +57,7 @@ def free_depth_image(depth_m: np.ndarray, erode_px: int) -> np.ndarray:
     neighbour does not make a valid pixel unknown: Kinect frames have many isolated
     holes, and spreading them would leave the space in front of most surfaces unknown.
     """
-    import cv2
-
-    d = np.asarray(depth_m, dtype=np.float32)
-    bad = ~((d > 0) & (d < np.inf))  # NaN, inf, 0 and negative: no return
-    big = d.copy()
-    big[bad] = np.inf
-    if erode_px > 0:
-        k = np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8)
-        big = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
+    big, bad = _min_valid(depth_m, erode_px)
     big[bad] = 0.0
     return big
 
@@ -62,17 +70,11 @@ flying-pixel and edge filters take about one pixel off each side of a depth jump
 def hole_near_image(raw: np.ndarray, r: int) -> np.ndarray:
     """(h, w) float32: `raw` where it has depth, elsewhere the smallest valid depth
     within (2r+1)^2 pixels (0 when there is none)."""
-    import cv2
-
-    d = np.asarray(raw, dtype=np.float32)
-    bad = ~((d > 0) & (d < np.inf))
-    big = np.where(bad, np.float32(np.inf), d).astype(np.float32)
-    if r > 0:
-        k = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
-        big = cv2.erode(big, k, borderType=cv2.BORDER_REPLICATE)
-    out = np.where(bad, big, d)
+    big, bad = _min_valid(raw, r)
+    out = np.asarray(raw, dtype=np.float32).copy()
+    out[bad] = big[bad]
     out[~np.isfinite(out)] = 0.0
-    return out.astype(np.float32)
+    return out
 
 
 @dataclass(frozen=True)
@@ -159,7 +161,7 @@ class FreeSpace:
             dn = self.near.reshape(-1).take(flat).astype(np.float64)
             hidden = (dn > 0) & (dn < z - band)
             # (outside the image nothing is seen to hide anything: a sweep stops)
-            return out | ~ok | (ok & ~mine & ~hidden), ok & mine
+            return out | ~ok | (~mine & ~hidden), ok & mine
         out |= ok & (dr > 0) & (np.abs(dr - z) <= band) & ~mine
         # a pixel without depth beside an object is mostly the IR projector's shadow
         # on the background (the camera sees that surface, unlit): no path enters it

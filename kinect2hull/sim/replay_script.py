@@ -413,7 +413,8 @@ def build_script(
                     if res is not None:
                         found = (i, *res)
                         break
-                    why = w if not fb else why  # the usual descent's reason
+                    if not fb:
+                        why = w  # the reason reported: the usual descent's
                 if found is not None:
                     break
             if found is None:
