@@ -62,8 +62,16 @@ def _config(pairs: list[str]) -> SegmentConfig:
         key, _, val = item.partition("=")
         if key not in kinds:
             raise SystemExit(f"--set {item}: no SegmentConfig field {key!r}")
-        kw[key] = (val == "True") if kinds[key] is bool else kinds[key](val)
-    return dataclasses.replace(base, **kw)
+        if kinds[key] is bool and val not in ("True", "False"):
+            raise SystemExit(f"--set {item}: {key} takes True or False")
+        try:
+            kw[key] = (val == "True") if kinds[key] is bool else kinds[key](val)
+        except ValueError:
+            raise SystemExit(f"--set {item}: not a {kinds[key].__name__}") from None
+    try:
+        return dataclasses.replace(base, **kw)
+    except ValueError as exc:  # the config's own range checks
+        raise SystemExit(f"--set: {exc}") from None
 
 
 def main() -> None:
@@ -83,7 +91,10 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as td:
         folder = Path(td) / "scan"
-        pipeline.run_synth(folder, SynthConfig(), args.seed, 1, layout=args.layout)
+        try:
+            pipeline.run_synth(folder, SynthConfig(), args.seed, 1, layout=args.layout)
+        except ValueError as exc:  # an unknown layout
+            raise SystemExit(f"--layout {args.layout}: {exc}") from None
         truth, view, plane = read_ground_truth(folder / "scene.json")
         objs, cam, depth, support = load(folder)
     hulls = decompose_objects(objs, cam, depth, support, cfg, np.random.default_rng(0))
