@@ -53,6 +53,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError, DataError
 from .freespace import FreeSpace
+from .hull_samples import free_fraction, sample_hull, seen_free  # noqa: F401 (re-export)
 from .hulls import Hull
 
 
@@ -114,51 +115,6 @@ class ThinSplitParams:
                 )
         if self.min_free_volume_m3 < 0:
             raise ConfigError("thin split min_free_volume_m3: must be >= 0")
-
-
-def seen_free(space: FreeSpace, x: np.ndarray) -> np.ndarray:
-    """(n,) bool: world points in front of the measured (unfiltered) depth at their
-    pixel by more than the noise band: space the camera saw to be empty."""
-    return space.free_unfiltered(x)
-
-
-def sample_hull(hull: Hull, n: int, rng: np.random.Generator) -> np.ndarray:
-    """n points uniform inside `hull`: tetrahedra from the centroid to each face,
-    picked by volume, then uniform inside the tetrahedron (no rejection, so a thin
-    hull costs what a round one does)."""
-    c = np.asarray(hull.centroid, dtype=np.float64)
-    tri = hull.vertices[hull.faces]  # (m, 3, 3)
-    a, b, d = tri[:, 0] - c, tri[:, 1] - c, tri[:, 2] - c
-    vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, d)))
-    tot = float(vol.sum())
-    if n <= 0 or tot <= 0.0 or not np.isfinite(tot):
-        return np.zeros((0, 3))
-    # = rng.choice(len(vol), size=n, p=vol / tot), the same draws without its checks
-    cdf = np.cumsum(vol / tot)
-    cdf /= cdf[-1]
-    f = np.minimum(np.searchsorted(cdf, rng.random(n), side="right"), len(vol) - 1)
-    u = rng.random((n, 3))
-    # fold the unit cube onto the simplex (Rocchini & Cignoni 2000)
-    s, t, w = u[:, 0], u[:, 1], u[:, 2]
-    m = s + t > 1.0
-    s, t = np.where(m, 1.0 - s, s), np.where(m, 1.0 - t, t)
-    m1 = t + w > 1.0
-    m2 = ~m1 & (s + t + w > 1.0)
-    s, t, w = (
-        np.where(m2, 1.0 - t - w, s),
-        np.where(m1, 1.0 - w, t),
-        np.where(m1, 1.0 - s - t, np.where(m2, s + t + w - 1.0, w)),
-    )
-    return c + s[:, None] * a[f] + t[:, None] * b[f] + w[:, None] * d[f]
-
-
-def free_fraction(hull: Hull, space: FreeSpace, rng: np.random.Generator, n: int):
-    """(fraction, samples, free mask) of a hull's volume the camera saw empty."""
-    x = sample_hull(hull, n, rng)
-    if len(x) == 0:
-        return 0.0, x, np.zeros(0, dtype=bool)
-    f = seen_free(space, x)
-    return float(f.mean()), x, f
 
 
 def _halfspaces(pts: np.ndarray) -> np.ndarray | None:
@@ -490,8 +446,9 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
             return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
         side = pts @ cut[0] <= cut[1]
         parts = [side, ~side]
+    bar = (1.0 - p.min_gain) * parent_free
     kids = []
-    for s in parts:
+    for j, s in enumerate(parts):
         m = np.zeros(len(sel), dtype=bool)
         m[idx[s]] = True
         try:
@@ -501,12 +458,26 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
             break
         fr, xx, ff = free_fraction(hh, space, rng, p.n_samples)
         kids.append((m, hh, fr, xx, ff))
-    bar = (1.0 - p.min_gain) * parent_free
-    if kids is not None and _free_volume(kids) <= bar:
+        if _free_volume(kids) > bar:
+            # the children so far already keep too much: the rest need not be built
+            # (their samples are skipped in the stream, so what follows draws the same)
+            _skip_samples(rng, p.n_samples * (len(parts) - j - 1))
+            kids = None
+            break
+    if kids is not None:
         return kids
     if gaps:
         return None
     return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
+
+
+def _skip_samples(rng: np.random.Generator, n: int) -> None:
+    """Draw and drop what `free_fraction` draws for n samples, so the stream goes on
+    as if they had been taken (`bit_generator.advance` would also drop the
+    generator's buffered 32-bit half and change later integer draws)."""
+    if n > 0:
+        rng.random(n)
+        rng.random((n, 3))
 
 
 def _free_volume(kids) -> float:

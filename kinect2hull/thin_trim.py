@@ -201,7 +201,7 @@ def _candidates(
     discriminants of the seen-free samples against the hidden ones (with and
     without the visible points)."""
     # a facet within keep_m of the visible points has nothing beyond its cut
-    pl = np.unique(np.round(planes, 9), axis=0)
+    pl = _sorted_unique_rows(np.round(planes, 9))
     reach = -pl[:, 3] - (v.extreme @ pl[:, :3].T).max(axis=0)
     cands = [pl[reach > keep_m, :3], v.axes, -v.axes]
     nf = int(np.count_nonzero(f))
@@ -218,6 +218,17 @@ def _candidates(
             cands.append(_lda(a, b)[None, :])
     n = np.vstack(cands)
     return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _sorted_unique_rows(a: np.ndarray) -> np.ndarray:
+    """np.unique(a, axis=0) for a (m, c) float array (the distinct rows in
+    lexicographic order) by one lexsort, without np.unique's structured-dtype pass."""
+    if len(a) < 2:
+        return a
+    s = a[np.lexsort(a.T[::-1])]
+    keep = np.ones(len(s), dtype=bool)
+    keep[1:] = np.any(s[1:] != s[:-1], axis=1)
+    return s[keep]
 
 
 def _moments(total: np.ndarray, outer: np.ndarray, n: int):
@@ -318,16 +329,20 @@ def cut_hull(
     n = np.asarray(normal, dtype=np.float64)
     below = samples @ n <= offset
     plans = []
+    kept = 0
     for sgn, vs, sm in ((1.0, vis[side], below), (-1.0, vis[~side], ~below)):
         planes = np.vstack([h.planes, np.append(sgn * n, -sgn * offset)])
         xs, fs = samples[sm], free[sm]
         plans.append(
             (planes, vs, xs, fs, *trim_cuts(planes, vs, xs, fs, pixel_m, params))
         )
-    if max_free_m3 is not None and len(samples):
-        kept = sum(int(np.count_nonzero(p[-1])) for p in plans)
-        if kept * h.volume_m3 / len(samples) > max_free_m3:
-            return None
+        kept += int(np.count_nonzero(plans[-1][-1]))
+        if (
+            max_free_m3 is not None
+            and len(samples)
+            and kept * h.volume_m3 / len(samples) > max_free_m3
+        ):
+            return None  # (after the first side, the second need not be trimmed)
     out = []
     for planes, vs, xs, fs, cuts, xt, ft in plans:
         hh = clip_hull(h, np.vstack([planes, cuts]), vs) if len(cuts) else None
@@ -383,7 +398,7 @@ def trim_pieces(
 ) -> list[Hull]:
     """Each hull trimmed by `thin_trim.trim_hull`, keeping its part's points (both the
     positions it was built from and the raw ones); samples seeded by `seed`."""
-    from .thin_split import free_fraction
+    from .hull_samples import free_fraction
 
     rng = np.random.default_rng([seed, 1])
     cam = space.camera
@@ -406,7 +421,7 @@ def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples, max_free
     (`cut_hull`), their seen-free share measured afresh; None when a side cannot be
     built or the trimmed sides keep more than `max_free_m3` seen-free (judged on the
     parent's samples, before any hull is built)."""
-    from .thin_split import free_fraction
+    from .hull_samples import free_fraction
 
     cam = space.camera
     z = (pts - cam.center_world) @ cam.camera2world[:3, 2]

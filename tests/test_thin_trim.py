@@ -173,3 +173,14 @@ def test_compiled_scan_finds_the_numpy_cuts():
             assert (a is None) == (b is None)
             if a is not None:
                 assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
+
+
+def test_sorted_unique_rows_is_numpy_unique():
+    from kinect2hull.thin_trim import _sorted_unique_rows
+
+    g = np.random.default_rng(4)
+    for n in (0, 1, 2, 9, 80):
+        a = np.round(g.normal(size=(n, 4)), 1)
+        a = np.vstack([a, a[: n // 2]])  # duplicates, in another order
+        g.shuffle(a)
+        np.testing.assert_array_equal(_sorted_unique_rows(a), np.unique(a, axis=0))
