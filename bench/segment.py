@@ -10,10 +10,14 @@ It also scores the hulls of generated tabletops (`synth --layout random`, seeds 
 plus the named occlusion layouts) against their exact meshes: full-surface coverage,
 volume recall, seen-free volume (hull volume the noise-free depth shows empty / true
 volume), excess volume, phantoms, cut error of two-part objects; `--holdout` adds the
-seeds kept aside while tuning (run them only at the end).
+seeds kept aside while tuning (run them only at the end). `seen_free_total` weighs the
+objects by volume; `seen_free_floor_*` is the same figure for ideal hulls (each true
+part's exact convex hull grown by the completion's silhouette growth), what covering
+the outline costs at best.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json
     OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only --holdout
+    OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only --seeds 301-340
 """
 
 from __future__ import annotations
@@ -133,12 +137,39 @@ def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
         view=view,
         support_plane=plane,
     )
+    floor = seen_free_floor(truth, view, cfg.silhouette_px, frame[1].fx)
+    for o in r["objects"]:
+        o["seen_free_floor"] = floor[o["name"]]
     return {
         "ms": round(ms, 1),
         "phantoms": r["phantom_hulls"],
         "penetration_m": r["support_penetration_m"],
         "objects": r["objects"],
     }
+
+
+def seen_free_floor(truth, view, growth_px: float, fx: float) -> dict:
+    """Per object: the seen-free share of an ideal hull set, each true part's exact
+    convex hull grown by `growth_px` pixels at its distance (the silhouette growth the
+    completion applies, `SegmentConfig.silhouette_px`). Beside a silhouette every
+    grown millimetre is seen free, so this is what the growth alone costs: the floor
+    under `seen_free_volume` for hulls that cover the object's outline."""
+    from kinect2hull.evaluate import seen_free_volume, true_volume
+    from kinect2hull.hullops import bounded_hull
+
+    out = {}
+    for t in truth:
+        parts = t.parts if t.parts else [(t.vertices, t.faces)]
+        d = growth_px * float(np.linalg.norm(t.vertices.mean(axis=0) - view.eye)) / fx
+        hulls = [
+            bounded_hull(np.asarray(v, np.float64), f"{t.name}-{i}", 0, margin_m=d,
+                         max_vertices=100000)
+            for i, (v, _) in enumerate(parts)
+        ]  # fmt: skip
+        v = seen_free_volume(hulls, view, np.random.default_rng(0),
+                             EvalConfig(n_volume_samples=60000))  # fmt: skip
+        out[t.name] = round(v / true_volume(t), 4)
+    return out
 
 
 def summarise(frames: list[dict]) -> dict:
@@ -153,6 +184,8 @@ def summarise(frames: list[dict]) -> dict:
     cov, rec, free, exc = (col(k) for k in
                            ("coverage", "volume_recall", "seen_free_volume",
                             "excess_volume"))  # fmt: skip
+    vol = np.array([float(o.get("true_volume_m3") or 0.0) for o in objs])
+    vol = vol if vol.sum() > 0 else np.ones(len(objs))
     cuts = [o["cut_error_m"] for o in objs if "cut_error_m" in o]
     kinds = {}
     for k in sorted({o["kind"] for o in objs}):
@@ -178,6 +211,15 @@ def summarise(frames: list[dict]) -> dict:
         "recall_min": round(float(rec.min()), 4),
         "seen_free_max": round(float(free.max()), 4),
         "seen_free_median": round(float(np.median(free)), 4),
+        # volume-weighted over all objects: hull volume seen free / true volume (a
+        # neighbour's completion assigned to another object moves the per-object
+        # figures, not this one)
+        "seen_free_total": round(float((free * vol).sum() / vol.sum()), 4),
+        # the same for ideal hulls grown by the silhouette growth (seen_free_floor)
+        "seen_free_floor_median": round(float(np.median(col("seen_free_floor"))), 4),
+        "seen_free_floor_total": round(
+            float((col("seen_free_floor") * vol).sum() / vol.sum()), 4
+        ),
         "excess_median": round(float(np.median(exc)), 3),
         "excess_max": round(float(exc.max()), 3),
         "phantoms": int(sum(f["phantoms"] for f in frames)),
@@ -194,10 +236,25 @@ def summarise(frames: list[dict]) -> dict:
     }  # fmt: skip
 
 
-def layouts_report(cfg: SegmentConfig, holdout: bool) -> dict:
+def parse_seeds(text: str) -> list[int]:
+    """'301-340' or '5,9,12-14' -> sorted unique seeds; ValueError on anything else."""
+    seeds: set[int] = set()
+    for part in text.split(","):
+        a, sep, b = part.strip().partition("-")
+        lo, hi = int(a), int(b) if sep else int(a)
+        if lo < 0 or hi < lo:
+            raise ValueError(part)
+        seeds.update(range(lo, hi + 1))
+    return sorted(seeds)
+
+
+def layouts_report(cfg: SegmentConfig, holdout: bool, extra: list[int] = ()) -> dict:
     out: dict = {}
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
+        if extra:  # any other seeds: a family of their own
+            fresh = [layout_frame("random", s, cfg, tmp) for s in extra]
+            out["extra_layouts"] = {"seeds": list(extra), **summarise(fresh)}
         rand = [layout_frame("random", s, cfg, tmp) for s in DEV_SEEDS]
         out["random_layouts"] = {"seeds": list(DEV_SEEDS), **summarise(rand)}
         out["named_layouts"] = {
@@ -228,12 +285,23 @@ def main() -> None:
         action="store_true",
         help="layouts with free_space_carving=False (the fixed completion rules)",
     )
+    ap.add_argument(
+        "--seeds",
+        default="",
+        help="also these random layout seeds, as 'extra_layouts' (e.g. 301-340)",
+    )
     args = ap.parse_args()
+    try:
+        extra = parse_seeds(args.seeds) if args.seeds else []
+    except ValueError:
+        print(f"segment.py: --seeds: expected seeds like 301-340 or 5,9,12, "
+              f"got {args.seeds!r}", file=sys.stderr)  # fmt: skip
+        raise SystemExit(2) from None
 
     wcfg, ccfg = SegmentConfig(), SegmentConfig(method="coacd")
     lcfg = SegmentConfig(free_space_carving=not args.no_carving)
     if args.layouts_only:
-        rep = layouts_report(lcfg, args.holdout)
+        rep = layouts_report(lcfg, args.holdout, extra)
         rep["load_average"] = [round(x, 2) for x in os.getloadavg()]
         print(json.dumps(rep, indent=2, sort_keys=True))
         return
@@ -321,7 +389,7 @@ def main() -> None:
             )
         real[name] = row
     out["real"] = real
-    out.update(layouts_report(lcfg, args.holdout))
+    out.update(layouts_report(lcfg, args.holdout, extra))
     out["load_average"] = [round(x, 2) for x in os.getloadavg()]
     out["targets"] = {
         "wcseg_median_ms_max": 150,
