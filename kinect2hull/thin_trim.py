@@ -12,9 +12,11 @@ Here the hull is cut instead by half-spaces `n.x <= c` that keep every visible p
 of the piece (with `keep_m` to spare) and remove Monte-Carlo samples of the hull that
 are mostly seen-free:
 
-- candidate normals: the hull's facet normals (cutting a facet back toward the visible
-  points), and the direction from the visible points' centroid to the centroid of the
-  seen-free samples;
+- candidate normals (`trim_candidates.cut_normals`): the hull's facet normals (cutting
+  a facet back toward the visible points), the visible points' principal axes, the
+  planes through the camera centre along their silhouette (the sides of their own
+  shadow cone), the direction from their centroid to the seen-free samples' and
+  discriminants of the seen-free samples against the hidden ones;
 - for each normal, the offset c >= max(n.visible) + keep_m maximising
   `free removed - cost * hidden removed` over the samples beyond it (one sort and a
   cumulative sum per normal);
@@ -48,12 +50,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError, DataError
 from .freespace import FreeSpace
 from .hullops import bounded_hull, polytope_from_planes
 from .hulls import Hull
+from .trim_candidates import VisiblePoints, cut_normals, lda_direction, moments
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,9 @@ class TrimParams:
     """A plane must remove at least this share of the hull's samples, seen-free."""
     max_planes: int = 6
     """Most planes added to one hull."""
+    silhouette: bool = True
+    """Also try the planes through the camera centre along the visible points'
+    silhouette (`silhouette_normals`)."""
     keep_px: float = 1.25
     """Visible points are kept this many pixels (at the piece's depth) inside each
     cut, the silhouette a piece is widened by (`SegmentConfig.silhouette_px`)."""
@@ -176,76 +181,6 @@ def _scan_kernel(s, free, c0, cost, n_free, order):  # pragma: no cover - compil
     return best_g, best_k, best_c
 
 
-class _Visible:
-    """What the cut candidates need of a piece's visible points, computed once: their
-    hull vertices (the maximum of any projection is attained there), mean, principal
-    axes and second moments."""
-
-    def __init__(self, vis: np.ndarray) -> None:
-        self.mean = vis.mean(axis=0)
-        c = vis - self.mean
-        _, _, self.axes = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
-        try:
-            self.extreme = vis[ConvexHull(vis).vertices]
-        except QhullError:
-            self.extreme = vis
-        self.n, self.sum, self.outer = len(vis), vis.sum(axis=0), vis.T @ vis
-
-
-def _candidates(
-    planes: np.ndarray, v: _Visible, x: np.ndarray, f: np.ndarray, keep_m: float
-):
-    """Unit normals to try: the hull's facets, both signs of the visible points'
-    principal axes (a flat visible surface's normal cuts a completion grown off its
-    face), the direction from the visible points to the seen-free samples, and the
-    discriminants of the seen-free samples against the hidden ones (with and
-    without the visible points)."""
-    # a facet within keep_m of the visible points has nothing beyond its cut
-    pl = _sorted_unique_rows(np.round(planes, 9))
-    reach = -pl[:, 3] - (v.extreme @ pl[:, :3].T).max(axis=0)
-    cands = [pl[reach > keep_m, :3], v.axes, -v.axes]
-    nf = int(np.count_nonzero(f))
-    if nf:
-        xf, xh = x[f], x[~f]
-        d = xf.mean(axis=0) - v.mean
-        if np.linalg.norm(d) > 1e-9:
-            cands.append(d[None, :])
-        if nf >= 4 and len(xh) >= 4:
-            a = _moments(xf.sum(axis=0), xf.T @ xf, nf)
-            sh, oh = xh.sum(axis=0), xh.T @ xh
-            cands.append(_lda(a, _moments(sh, oh, len(xh)))[None, :])
-            b = _moments(sh + v.sum, oh + v.outer, len(xh) + v.n)
-            cands.append(_lda(a, b)[None, :])
-    n = np.vstack(cands)
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-def _sorted_unique_rows(a: np.ndarray) -> np.ndarray:
-    """np.unique(a, axis=0) for a (m, c) float array (the distinct rows in
-    lexicographic order) by one lexsort, without np.unique's structured-dtype pass."""
-    if len(a) < 2:
-        return a
-    s = a[np.lexsort(a.T[::-1])]
-    keep = np.ones(len(s), dtype=bool)
-    keep[1:] = np.any(s[1:] != s[:-1], axis=1)
-    return s[keep]
-
-
-def _moments(total: np.ndarray, outer: np.ndarray, n: int):
-    """(mean, covariance as np.cov) of n points from their sum and sum of outer
-    products."""
-    mean = total / n
-    return mean, (outer - n * np.outer(mean, mean)) / max(n - 1, 1)
-
-
-def _lda(a, b) -> np.ndarray:
-    """Fisher's discriminant direction from the set `b` toward the set `a`, each given
-    as (mean, covariance)."""
-    cov = a[1] + b[1]
-    cov = cov + np.eye(3) * (1e-9 + 1e-6 * np.trace(cov))
-    return np.linalg.solve(cov, a[0] - b[0])
-
-
 def clip_hull(h: Hull, planes: np.ndarray, vis: np.ndarray) -> Hull | None:
     """The hull of the polytope `planes @ [x, 1] <= 0` (h's planes and more) and of the
     points of `vis` outside it (raw positions h does not hold), named and labelled as
@@ -279,6 +214,7 @@ def trim_cuts(
     free: np.ndarray,
     pixel_m: float,
     params: TrimParams = TrimParams(),
+    eye: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(cuts (m, 4), samples, free) of the trimming of the polytope `planes` (module
     docstring), decided on the samples alone: each cut removes its samples, and the
@@ -287,13 +223,13 @@ def trim_cuts(
     x, f = samples, free
     n0 = len(x)
     cuts = np.zeros((0, 4))
-    if n0 == 0 or len(vis) < 4 or not f.any():
-        return cuts, x, f
+    min_free = max(int(np.ceil(params.min_free_share * n0)), 1)
+    if n0 == 0 or len(vis) < 4 or np.count_nonzero(f) < min_free:
+        return cuts, x, f  # (no cut can remove min_free seen-free samples)
     keep_m = params.keep_px * pixel_m
-    v = _Visible(vis)
-    min_free = int(np.ceil(params.min_free_share * n0))
+    v = VisiblePoints(vis, eye if params.silhouette else None)
     for _ in range(params.max_planes):
-        cands = _candidates(np.vstack([planes, cuts]), v, x, f, keep_m)
+        cands = cut_normals(np.vstack([planes, cuts]), v, x, f, keep_m)
         cut = best_plane(v.extreme, cands, x, f, keep_m, params.cost, min_free)
         if cut is None:
             break
@@ -303,7 +239,7 @@ def trim_cuts(
         cuts = np.vstack([cuts, np.append(n, -c)])
         keep = x @ n <= c
         x, f = x[keep], f[keep]
-        if not f.any():
+        if np.count_nonzero(f) < min_free:
             break
     return cuts, x, f
 
@@ -319,6 +255,7 @@ def cut_hull(
     pixel_m: float,
     params: TrimParams = TrimParams(),
     max_free_m3: float | None = None,
+    eye: np.ndarray | None = None,
 ) -> list[tuple[Hull, np.ndarray, np.ndarray]] | None:
     """The two sides of `h` cut by the plane `normal.x = offset` (no new completion:
     each side is the parent hull's own volume there), each trimmed (`trim_cuts`)
@@ -334,7 +271,7 @@ def cut_hull(
         planes = np.vstack([h.planes, np.append(sgn * n, -sgn * offset)])
         xs, fs = samples[sm], free[sm]
         plans.append(
-            (planes, vs, xs, fs, *trim_cuts(planes, vs, xs, fs, pixel_m, params))
+            (planes, vs, xs, fs, *trim_cuts(planes, vs, xs, fs, pixel_m, params, eye))
         )
         kept += int(np.count_nonzero(plans[-1][-1]))
         if (
@@ -367,6 +304,7 @@ def trim_hull(
     free: np.ndarray,
     pixel_m: float,
     params: TrimParams = TrimParams(),
+    eye: np.ndarray | None = None,
 ) -> tuple[Hull, np.ndarray, np.ndarray]:
     """(hull, samples, free) after up to `max_planes` trimming cuts (`trim_cuts`);
     `samples` (n, 3) uniform in `h` with their seen-free mask `free`, `visible` the
@@ -376,7 +314,7 @@ def trim_hull(
     x = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
     f = np.asarray(free, dtype=bool)
     planes = np.asarray(h.planes, dtype=np.float64)
-    cuts, xs, fs = trim_cuts(planes, vis, x, f, pixel_m, params)
+    cuts, xs, fs = trim_cuts(planes, vis, x, f, pixel_m, params, eye)
     if len(cuts) == 0:
         return h, x, f
     hh = clip_hull(h, np.vstack([planes, cuts]), vis)
@@ -411,7 +349,8 @@ def trim_pieces(
             out.append(h)
             continue
         z = (vis - cam.center_world) @ cam.camera2world[:3, 2]
-        hh, _, _ = trim_hull(h, vis, x, f, float(np.median(z)) / cam.fx)
+        px = float(np.median(z)) / cam.fx
+        hh, _, _ = trim_hull(h, vis, x, f, px, eye=cam.center_world)
         out.append(hh)
     return out
 
@@ -426,7 +365,10 @@ def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples, max_free
     cam = space.camera
     z = (pts - cam.center_world) @ cam.camera2world[:3, 2]
     px = float(np.median(z)) / cam.fx
-    sides = cut_hull(h, cut[0], cut[1], pts, side, x, f, px, max_free_m3=max_free_m3)
+    sides = cut_hull(
+        h, cut[0], cut[1], pts, side, x, f, px, max_free_m3=max_free_m3,
+        eye=cam.center_world,
+    )  # fmt: skip
     if sides is None:
         return None
     kids = []
@@ -450,8 +392,8 @@ def lda_cut(
     if np.count_nonzero(f) < 4 or np.count_nonzero(~f) < 4 or len(pts) < 2 * min_points:
         return None
     a, b = samples[f], samples[~f]
-    w = _lda(
-        _moments(a.sum(axis=0), a.T @ a, len(a)), _moments(b.sum(axis=0), b.T @ b, len(b))
+    w = lda_direction(
+        moments(a.sum(axis=0), a.T @ a, len(a)), moments(b.sum(axis=0), b.T @ b, len(b))
     )
     w = w / np.linalg.norm(w)
     s = samples @ w

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from kinect2hull.errors import ConfigError
+from kinect2hull.hull_samples import sample_hull
 from kinect2hull.hullops import bounded_hull
 from kinect2hull.thin_trim import (
     TrimParams,
@@ -176,11 +177,51 @@ def test_compiled_scan_finds_the_numpy_cuts():
 
 
 def test_sorted_unique_rows_is_numpy_unique():
-    from kinect2hull.thin_trim import _sorted_unique_rows
+    from kinect2hull.trim_candidates import sorted_unique_rows
 
     g = np.random.default_rng(4)
     for n in (0, 1, 2, 9, 80):
         a = np.round(g.normal(size=(n, 4)), 1)
         a = np.vstack([a, a[: n // 2]])  # duplicates, in another order
         g.shuffle(a)
-        np.testing.assert_array_equal(_sorted_unique_rows(a), np.unique(a, axis=0))
+        np.testing.assert_array_equal(sorted_unique_rows(a), np.unique(a, axis=0))
+
+
+def test_silhouette_planes_pass_through_the_eye_and_touch_the_outline():
+    from kinect2hull.trim_candidates import silhouette_normals
+
+    g = np.random.default_rng(2)
+    eye = np.array([0.3, -0.2, 0.1])
+    pts = eye + g.uniform([-0.1, -0.1, 1.0], [0.1, 0.1, 1.2], (400, 3))
+    n = silhouette_normals(pts, eye)
+    assert len(n) >= 4
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
+    s = (pts - eye) @ n.T  # the planes n.(x - eye) = 0 hold every point ...
+    assert (s <= 1e-12).all()
+    assert (s.max(axis=0) > -1e-12).all()  # ... and each touches one
+    # the shadow cone: beyond the points along their rays is inside every plane,
+    # beside them (same depth, outside the outline) is outside one
+    behind = eye + 1.7 * (pts - eye)
+    assert ((behind - eye) @ n.T <= 1e-12).all()
+    beside = pts[:50] + [0.25, 0.0, 0.0]
+    assert (((beside - eye) @ n.T).max(axis=1) > 0).all()
+
+
+def test_silhouette_cut_trims_a_completion_leaving_its_shadow_cone():
+    # a square patch facing the eye (at the origin) extruded back and sideways, not
+    # along its rays: the extrusion leaves the patch's shadow cone on two sides, where
+    # the camera sees past the patch (seen free); planes through the eye cut it off
+    g = np.random.default_rng(5)
+    vis = g.uniform([-0.1, -0.1, 1.0], [0.1, 0.1, 1.0 + 1e-3], (600, 3))
+    h = bounded_hull(np.vstack([vis, vis + [-0.15, -0.15, 0.5]]), "obj0-p0", 0)
+    x = sample_hull(h, 4000, g)
+    r = x[:, :2] / x[:, 2:]  # image coordinates: the cone is |u|, |v| <= 0.1
+    free = (r < -0.1 - 1e-4).any(axis=1)
+    assert 0.05 < free.mean() < 0.7
+    eye = np.zeros(3)
+    with_s, xs, fs = trim_hull(h, vis, x, free, 0.002, eye=eye)
+    without, _, fw = trim_hull(h, vis, x, free, 0.002, TrimParams(silhouette=False))
+    assert with_s.contains(vis, 1e-9).all()
+    assert fs.sum() < 0.1 * free.sum()  # nearly all of the free volume is gone
+    assert fs.sum() < 0.5 * fw.sum()
+    assert (~fs).sum() >= 0.97 * (~free).sum()  # and the shadow cone stays
