@@ -70,6 +70,7 @@ class CompletionParams:
     flat_top_fraction: float = 0.6
     occluded_extent_factor: float = 2.0
     corner_sweep: bool = True
+    back_from_sources: bool = True
     upright_tol_m: float = 0.005
     max_source_points: int = 200
 
@@ -379,7 +380,8 @@ def complete_carved(
        With `corner_sweep`, each sweep that moved takes a second step perpendicular to
        its first (`_corner_sweep`), into the shadow's corners; a hole at the
        occluder's edge counts as hidden by its nearer neighbour (`FreeSpace.near`);
-    2. away from the camera by the thickness prior T (depth ~ width minus what is
+    2. away from the camera by the thickness prior T (from the hull vertices and,
+       with `back_from_sources`, the visible sources too; depth ~ width minus what is
        seen, per horizontal slab: `_slice_thickness`; only `min_thickness_m` when the
        top outlines the footprint of a part that reaches the support: a top as deep as
        wide, or as wide as the part with the background seen behind its far edge, and
@@ -447,15 +449,22 @@ def complete_carved(
             t = p.min_thickness_m
     # each point goes back along its own viewing ray made horizontal: a silhouette
     # point then stays on its silhouette (the object lies within the cone of its
-    # outline), where one common direction would leave it into seen-free space
-    ray = e - eye
+    # outline), where one common direction would leave it into seen-free space.
+    # Clipping makes this map non-affine, so the hull vertices alone do not suffice:
+    # under a bottle's shoulder, whose back is seen and stops the shoulder's paths at
+    # once, the body's silhouette points (not vertices) still go back the whole T;
+    # without them the hull's back runs straight from the body's foot to the
+    # shoulder and misses the body's back by a few millimetres
+    eb = np.vstack([e, src]) if p.back_from_sources else e
+    ray = eb - eye
     ray = ray - (ray @ up)[:, None] * up
     nr = np.linalg.norm(ray, axis=1, keepdims=True)
     back = np.where(nr > 1e-6, ray / np.maximum(nr, 1e-12), view)
     # the first `min_thickness_m` is not clipped: it stands for the pixels the edge
-    # filters took off the far rim (whose space the camera then sees as free)
-    ends = free.clip(e, e + t * back, step, owner_id)
-    out = np.vstack([e, ends, e + min(t, p.min_thickness_m) * back])
+    # filters took off the far rim (whose space the camera then sees as free); only
+    # for the hull vertices, as before (interior points add nothing there)
+    ends = free.clip(eb, eb + t * back, step, owner_id)
+    out = np.vstack([eb, ends, e + min(t, p.min_thickness_m) * back[: len(e)]])
     out = _hull_vertices(out)
     if g > 0:
         out = np.vstack([out + g * across, out - g * across])

@@ -137,6 +137,12 @@ class SegmentConfig:
     occluded_extent_factor: float = 2.0
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner)."""
+    back_from_sources: bool = True
+    """The carved extrusion away from the camera starts from the visible source points
+    as well as from the hull vertices (`completion.complete_carved` step 2): per-point
+    clipping makes it non-affine, and a bottle's body under its shoulder, whose paths
+    stop at once, lost a few millimetres of its back (random 1-24 and 301-316: objects
+    under 99 % coverage 16 -> 10 of 129)."""
     corner_sweep: bool = True
     """Occluded-space sweeps take a second, perpendicular step from where the first
     stopped (across then along the view, and along the view then across), so a part
@@ -224,6 +230,7 @@ class SegmentConfig:
             silhouette_px=self.silhouette_px,
             occluded_extent_factor=self.occluded_extent_factor,
             corner_sweep=self.corner_sweep,
+            back_from_sources=self.back_from_sources,
         )
 
 

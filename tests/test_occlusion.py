@@ -110,7 +110,7 @@ def l_behind_its_upright(tmp_path_factory):
     return _frame(tmp_path_factory, "random", 109)
 
 
-def _l_coverage(frame, **kw) -> float:
+def _l_coverage(frame, name: str = "L_1", **kw) -> float:
     cloud, res, objs, truth, view = frame
     hulls = decompose_objects(
         objs, cloud.camera, cloud.depth_m, res.support_plane, SegmentConfig(**kw),
@@ -120,7 +120,7 @@ def _l_coverage(frame, **kw) -> float:
         hulls, truth, np.random.default_rng(0), _OCCLUDER_EVAL,
         support_plane=res.support_plane,
     )  # fmt: skip
-    return {o["name"]: o for o in r["objects"]}["L_1"]["coverage"]
+    return {o["name"]: o for o in r["objects"]}[name]["coverage"]
 
 
 def test_hidden_far_corner_of_an_l_is_reached_by_two_step_sweeps(
@@ -147,3 +147,19 @@ def test_holes_take_their_nearest_valid_neighbour():
     assert np.all(out[:, 4] == 1.0)  # the nearer neighbour
     assert out[0, 0] == 2.0 and np.all(out[:, 5:] == 1.0) and out[3, 1] == 2.0
     assert np.all(hole_near_image(np.zeros((3, 3), np.float32), 2) == 0.0)
+
+
+@pytest.fixture(scope="module")
+def bottle_under_its_shoulder(tmp_path_factory):
+    """Random layout 301: a bottle seen from above, whose shoulder's back is seen (its
+    extrusion paths stop at once) while the body's back below it is hidden."""
+    return _frame(tmp_path_factory, "random", 301)
+
+
+def test_the_body_under_a_seen_shoulder_keeps_its_back(bottle_under_its_shoulder):
+    """From the hull vertices alone the hull's back ran straight from the body's foot
+    to the clipped shoulder and missed the body's back by 2-7 mm (98.1 % covered); the
+    body's own silhouette points, extruded too, reach the whole thickness."""
+    f = bottle_under_its_shoulder
+    assert _l_coverage(f, "bottle_0") >= 0.995
+    assert _l_coverage(f, "bottle_0", back_from_sources=False) < 0.985
