@@ -71,7 +71,11 @@ class ThinSplitParams:
     """...unless its seen-free volume is below this (0.2 l, a 6 cm cube: small clutter
     whose few seen-free cm^3 are mostly noise and silhouette rounding)."""
     min_points: int = 30
-    """No piece is made with fewer visible points."""
+    """No piece is completed again from fewer visible points..."""
+    hull_cut_min_points: int = 8
+    """...and no side of a hull cut (`hull_cut`: the parent's own volume, no new
+    completion, so a side needs its points only to be labelled and hulled) has
+    fewer."""
     max_pieces: int = 8
     """Most pieces one part becomes."""
     n_samples: int = 1200
@@ -107,7 +111,10 @@ class ThinSplitParams:
             raise ConfigError(
                 "thin split min_gain, min_predicted_gain: must be in (0, 1)"
             )
-        for name in ("min_points", "max_pieces", "n_samples", "score_points"):
+        for name in (
+            "min_points", "hull_cut_min_points", "max_pieces", "n_samples",
+            "score_points",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
                 raise ConfigError(
@@ -437,7 +444,10 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
     else:
         view = pts.mean(axis=0) - eye
         view = view / max(float(np.linalg.norm(view)), 1e-12)
-        cut = best_cut(pts, h.vertices, x[f], up, view, p, rng)
+        pc = p
+        if h.meta.get("hull_cut"):  # its cut can only be a hull cut
+            pc = dataclasses.replace(p, min_points=p.hull_cut_min_points)
+        cut = best_cut(pts, h.vertices, x[f], up, view, pc, rng)
         if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
             return _hull_cut(sel, idx, h, x, f, pts, None, space, rng, p, parent_free)
         if h.meta.get("hull_cut"):
@@ -491,6 +501,5 @@ def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
     from .thin_trim import hull_cut_children
 
     bar = (1.0 - p.min_gain) * parent_free
-    return hull_cut_children(
-        sel, idx, h, x, f, pts, cut, space, rng, bar, p.min_points, p.n_samples
-    )
+    m = p.hull_cut_min_points
+    return hull_cut_children(sel, idx, h, x, f, pts, cut, space, rng, bar, m, p.n_samples)

@@ -237,3 +237,21 @@ def test_sample_hull_draws_what_choice_draws():
         m = np.column_stack([tri[f[i]][0], tri[f[i]][1], tri[f[i]][2]])
         w = np.linalg.solve(m, x[i] - c)
         assert np.all(w >= -1e-9) and w.sum() <= 1 + 1e-9
+
+
+def test_hull_cut_sides_need_fewer_points_than_a_completion():
+    from kinect2hull.thin_trim import lda_cut
+
+    p = ThinSplitParams()
+    assert p.hull_cut_min_points < p.min_points
+    with pytest.raises(ConfigError, match="hull_cut_min_points"):
+        ThinSplitParams(hull_cut_min_points=0)
+    # a piece of 40 visible points whose seen-free samples lie on one side: a hull
+    # cut may leave 8 of its points on a side, a re-completed side needs 30
+    g = np.random.default_rng(1)
+    x = g.random((2000, 3))
+    free = x[:, 2] > 0.7
+    vis = g.random((40, 3)) * [1.0, 1.0, 0.6] + [0.0, 0.0, 0.15]
+    assert lda_cut(vis, x, free, p.min_points) is None
+    n, c = lda_cut(vis, x, free, p.hull_cut_min_points)
+    assert ((x @ n > c) != free).mean() < 0.1
