@@ -82,9 +82,13 @@ class ThinSplitParams:
     """Monte-Carlo samples per hull for the seen-free fraction."""
     min_gain: float = 0.2
     """A split must remove at least this share of the parent's seen-free volume."""
-    min_predicted_gain: float = 0.35
+    min_predicted_gain: float = 0.2
     """...and its cut, scored before any completion, at least this share of the
-    parent's seen-free samples (else the two completions are not even tried)."""
+    parent's seen-free samples (else the two completions are not even tried): the
+    gain a split must show, so no cut that could pass is skipped. (0.35 skipped the
+    cut that splits the TUM desk frame ...165's monitor, predicted 0.337: seen-free
+    0.060 -> 0.047; over the real frames and dining seeds 11-20 mean 0.0440 -> 0.0411
+    and 0.0348 -> 0.0334, CPU +3 %.)"""
     score_points: int = 300
     """Visible points (plus their hull vertices) used to score a cut."""
     gap_partition: bool = False

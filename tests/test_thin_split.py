@@ -255,3 +255,8 @@ def test_hull_cut_sides_need_fewer_points_than_a_completion():
     assert lda_cut(vis, x, free, p.min_points) is None
     n, c = lda_cut(vis, x, free, p.hull_cut_min_points)
     assert ((x @ n > c) != free).mean() < 0.1
+
+
+def test_a_cut_predicted_to_gain_what_a_split_must_gain_is_tried():
+    p = ThinSplitParams()
+    assert p.min_predicted_gain <= p.min_gain
