@@ -1,6 +1,7 @@
 """Real and synthetic room frames: support choice, planes, objects, seen-free hull volume.
 
     OMP_NUM_THREADS=1 python bench/real_frames.py --json [--repeats 3] [--preview DIR]
+        [--dining-seeds 14-20]
 
 Frames: every real frame shipped (data/sample_scans: TUM desk, PCL milk/bottles;
 data/real_frames: two pose-less NYU dining-room frames, two more TUM desk frames) and
@@ -29,6 +30,12 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
   rules before this issue's seen-free work (`free_space_carving=False`, so neither
   carved completion nor `thin_split`): the "today's figure" the time target compares
   against (`--no-peer` skips it).
+
+`--dining-seeds A-B` adds the dining room rendered with those noise seeds
+(`synth_dining_seed_<s>`, outside the static sequence) and summarises their
+seen-free shares (`dining_seeds_seen_free`: mean, max, frames above 0.05): the
+seen-free share of one rendering moves by +-0.01 with the noise alone, so a change
+judged on the three static frames alone can be luck.
 """
 
 from __future__ import annotations
@@ -265,6 +272,39 @@ def _peer_summary(ok: list[dict]) -> dict:
     }
 
 
+def _seed_range(spec: str) -> list[int]:
+    """Seeds of "A-B" (inclusive) or "A"; [] for ""; ValueError naming the value."""
+    if not spec:
+        return []
+    lo, sep, hi = spec.partition("-")
+    try:
+        a, b = int(lo), int(hi) if sep else int(lo)
+    except ValueError:
+        raise ValueError(f"expected A-B (integers), got {spec!r}") from None
+    if a < 0 or b < a:
+        raise ValueError(f"expected 0 <= A <= B, got {spec!r}")
+    return list(range(a, b + 1))
+
+
+def _seed_summary(frames: dict) -> dict:
+    """Seen-free share over the extra dining renderings (empty without them)."""
+    sf = [
+        v["seen_free_fraction"]
+        for k, v in frames.items()
+        if k.startswith("synth_dining_seed_") and "error" not in v
+    ]
+    if not sf:
+        return {}
+    return {
+        "dining_seeds_seen_free": {
+            "mean": round(float(np.mean(sf)), 4),
+            "max": round(float(np.max(sf)), 4),
+            "above_0.05": int(sum(x > 0.05 for x in sf)),
+            "n": len(sf),
+        }
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON only")
@@ -281,7 +321,17 @@ def main() -> None:
         help="ThinSplitParams fields for this run (e.g. hull_cut=False,trim=False: "
         "the plane cuts alone, as before thin_trim)",
     )
+    ap.add_argument(
+        "--dining-seeds",
+        default="",
+        metavar="A-B",
+        help="also run the dining room with noise seeds A..B (synth_dining_seed_<s>)",
+    )
     args = ap.parse_args()
+    try:
+        seeds = _seed_range(args.dining_seeds)
+    except ValueError as exc:
+        ap.error(f"--dining-seeds: {exc}")
     only = set(args.only.split(",")) if args.only else None
     if args.thin_split:
         _set_thin_split(args.thin_split)
@@ -291,6 +341,10 @@ def main() -> None:
     jobs += [
         (f"{n}_{s}", lambda s=s: _frame_from_room("synth_dining", s))
         for n, s in STATIC_SEQ
+    ]
+    jobs += [
+        (f"synth_dining_seed_{s}", lambda s=s: _frame_from_room("synth_dining", s))
+        for s in seeds
     ]
     frames = {}
     warm = False  # the first frame run compiles numba kernels: not part of its time
@@ -339,6 +393,7 @@ def main() -> None:
             round(float(np.median([v["cpu_ms"] for v in ok])), 1) if ok else None
         ),
         **_peer_summary(ok),
+        **_seed_summary(frames),
         "thin_split": args.thin_split or "default",
     }
     print(json.dumps(doc, indent=1))

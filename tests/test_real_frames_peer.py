@@ -71,3 +71,21 @@ def test_thin_split_override_sets_the_segment_stage_defaults(rf):
             rf._set_thin_split("no_such_field=1")
     finally:
         thin_split.split_object.__defaults__ = saved
+
+
+def test_dining_seed_range_and_its_summary(rf):
+    assert rf._seed_range("") == []
+    assert rf._seed_range("14-16") == [14, 15, 16]
+    assert rf._seed_range("7") == [7]
+    for bad in ("x", "5-3", "-2", "1-b"):
+        with pytest.raises(ValueError, match="--|A"):
+            rf._seed_range(bad)
+    frames = {
+        "synth_dining_seed_1": {"seen_free_fraction": 0.04},
+        "synth_dining_seed_2": {"seen_free_fraction": 0.06},
+        "synth_dining_seed_3": {"error": "DataError: x"},
+        "synth_dining_static_11": {"seen_free_fraction": 0.5},
+    }
+    s = rf._seed_summary(frames)["dining_seeds_seen_free"]
+    assert s == {"mean": 0.05, "max": 0.06, "above_0.05": 1, "n": 2}
+    assert rf._seed_summary({"tum": {"seen_free_fraction": 0.1}}) == {}
