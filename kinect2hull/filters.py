@@ -573,7 +573,42 @@ def _filter_organised(
     objects = [o for o in objects if len(o) >= 4]
     if not objects:
         raise _no_objects(cfg)
+    if cfg.cluster_attach_small and len(objects) > 1:
+        objects = _attach_small_objects(objects, cloud, cfg, s)
     return _result(objects, scene, removed, s * s)
+
+
+def _attach_small_objects(
+    objects: list[np.ndarray], cloud: Cloud, cfg: FilterConfig, s: int
+) -> list[np.ndarray]:
+    """The objects, those under 3 x cluster_min_points *points* that touch another in
+    3-D (within the depth-adaptive cluster tolerance) joined to it.
+
+    The grid pass (`attach_small_clusters` on grid clusters) counts grid nodes before
+    the voxel grid thins the points, so beyond 2 m, where a pixel is about a voxel, a
+    cluster of 300-400 pixels came out as an object of fewer than 300 points lying a
+    few centimetres from its neighbour (TUM desk: 9 such objects). This pass applies
+    the same rule to the objects as they are written."""
+    cam = cloud.camera
+    idx = np.concatenate(objects)
+    pts = cloud.points_world[idx]
+    z = (pts - cam.center_world) @ cam.camera2world[:3, 2]
+    if cfg.cluster_depth_adaptive:
+        tol = cluster_tolerance_m(
+            z, cfg.cluster_tolerance_m, cam.fx, s * cfg.window_px, cfg.cluster_k_sigma
+        )
+    else:
+        tol = np.full(len(idx), cfg.cluster_tolerance_m)
+    bounds = np.cumsum([0] + [len(o) for o in objects])
+    clusters = [np.arange(bounds[k], bounds[k + 1]) for k in range(len(objects))]
+    merged = attach_small_clusters(pts, clusters, 3 * cfg.cluster_min_points, tol)
+    if len(merged) == len(objects):
+        return objects  # nothing joined: the objects, their order and ids as they were
+    # each merged object takes the place of the object that absorbed the others (the
+    # one holding most of its points), so the other objects keep their order and ids
+    orig = np.repeat(np.arange(len(objects)), np.diff(bounds))
+    home = [int(np.bincount(orig[c]).argmax()) for c in merged]
+    return [np.sort(idx[merged[j]]) for j in np.argsort(home, kind="stable")]
 
 
 def _filter_unorganised(

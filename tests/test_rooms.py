@@ -159,3 +159,73 @@ def test_static_dining_sequence_gives_the_same_counts():
         _, _, res = _run("synth_dining", seed)
         counts.add((len(res.planes), len(res.objects)))
     assert len(counts) == 1
+
+
+def _grid_object(centre, n_side: int, step: float) -> np.ndarray:
+    """An n_side x n_side patch of points facing the camera at the origin."""
+    u = (np.arange(n_side) - n_side / 2) * step
+    g = np.stack(np.meshgrid(u, u), -1).reshape(-1, 2)
+    return np.column_stack([g[:, 0], g[:, 1], np.zeros(len(g))]) + centre
+
+
+def test_small_far_object_touching_another_joins_it_after_the_voxel_grid():
+    """The written objects get the grid pass's rule again, in points: beyond 2 m a
+    cluster of a few hundred pixels thins below 3 x cluster_min_points points and
+    must still join the object it touches (within the depth-adaptive tolerance,
+    ~6 cm at 2.5 m); at 0.8 m the same gap (4 cm, tolerance 2 cm) keeps two objects."""
+    from types import SimpleNamespace
+
+    from kinect2hull.clustering import cluster_tolerance_m
+    from kinect2hull.filters import _attach_small_objects
+
+    cam = SimpleNamespace(center_world=np.zeros(3), camera2world=np.eye(4), fx=525.0)
+    cfg = FilterConfig()
+    for z, joins in ((2.5, True), (0.8, False)):
+        tol = float(cluster_tolerance_m(np.array([z]), cfg.cluster_tolerance_m,
+                                        525.0, 2.0 * cfg.window_px)[0])  # fmt: skip
+        assert (tol > 0.04) == joins
+        big = _grid_object([0.0, 0.0, z], 50, 0.005)  # 2500 points, 25 cm wide
+        lone = _grid_object([0.0, 1.0, z], 10, 0.005)  # 1 m away: isolated
+        small = _grid_object([0.125 + 0.04 + 0.0225, 0.0, z], 10, 0.005)  # 4 cm gap
+        pts = np.vstack([big, lone, small])
+        objs = [np.arange(2500), np.arange(2500, 2600), np.arange(2600, 2700)]
+        out = _attach_small_objects(objs, SimpleNamespace(points_world=pts, camera=cam),
+                                    cfg, 2)  # fmt: skip
+        if joins:  # the small one joins the big one, in its place; the lone one stays
+            assert [len(o) for o in out] == [2600, 100]
+            assert np.array_equal(out[0], np.arange(2500).tolist() + list(range(2600, 2700)))
+            assert np.array_equal(out[1], objs[1])
+        else:  # nothing joins: the very same objects, order and ids
+            assert out is objs
+
+
+def test_no_small_far_object_of_the_tum_desk_touches_another():
+    """TUM fr2 desk (real, shipped): every object under 300 points beyond 2 m is
+    farther from every other object than the cluster tolerance at its range (there
+    were 9 such objects within it, a few centimetres from their neighbours)."""
+    from pathlib import Path
+
+    from scipy.spatial import cKDTree
+
+    from kinect2hull.clustering import cluster_tolerance_m
+    from kinect2hull.config import IngestConfig
+    from kinect2hull.pipeline import load_frame, resolve_frame
+
+    folder = Path(__file__).resolve().parents[1] / "data/sample_scans/tum_fr2_desk"
+    cloud = load_frame(resolve_frame(folder), IngestConfig())
+    cfg = FilterConfig()
+    res = filter_cloud(cloud, cfg, np.random.default_rng(0))
+    pts = [cloud.points_world[o] for o in res.objects]
+    trees = [cKDTree(p) for p in pts]
+    eye = cloud.camera.center_world
+    far_small = 0
+    for i, p in enumerate(pts):
+        r = float(np.median(np.linalg.norm(p - eye, axis=1)))
+        if len(p) >= 3 * cfg.cluster_min_points or r <= 2.0:
+            continue
+        far_small += 1
+        tol = float(cluster_tolerance_m(np.array([r]), cfg.cluster_tolerance_m,
+                                        cloud.camera.fx, 2.0 * cfg.window_px)[0])  # fmt: skip
+        gap = min(float(t.query(p, k=1)[0].min()) for j, t in enumerate(trees) if j != i)
+        assert gap > 0.8 * tol, (i, len(p), r, gap, tol)
+    assert far_small >= 1  # the frame does have small far objects (isolated ones)
