@@ -33,6 +33,9 @@ points are split in two by a plane:
   bridges seen-free space between its hidden lobes (a chair back completed under a
   table) is regrown by every re-completion, but its own sides can be trimmed.
 
+Optionally (`small_free_fraction`, off by default) pieces too small in seen-free
+volume for these rules are cut as well, by hull cuts only, in objects mostly seen free.
+
 Each final piece is trimmed as well (`thin_trim.trim_pieces`).
 
 Every visible point stays in exactly one piece and each piece's hull is built from
@@ -70,6 +73,27 @@ class ThinSplitParams:
     min_free_volume_m3: float = 2e-4
     """...unless its seen-free volume is below this (0.2 l, a 6 cm cube: small clutter
     whose few seen-free cm^3 are mostly noise and silhouette rounding)."""
+    small_free_fraction: float = 1.0
+    """Off (1.0) by default. Below 1, a piece under `min_free_volume_m3` is still cut
+    when its hull is more than this share seen-free and its seen-free volume above
+    `small_free_volume_m3`, but only while its object's hulls together are more than
+    this share seen-free too, and only by hull cuts (`hull_cut`: its own two sides,
+    trimmed, no new completion: the cheap cut). Meant for small jugs, handles, cups
+    (PCL milk/bottles: 0.5-0.6 l hulls 15-28 % seen-free). At 0.08 (bench/real_frames
+    + dining seeds 14-20, A/B in one run): PCL 0.0668 -> 0.0514, TUM desk
+    0.0431 -> 0.0410, no frame higher, median CPU +2 % (TUM desk +23-29 %); random
+    tabletops 1-24 seen-free median 0.222 -> 0.219, coverage unchanged; but on
+    tabletops 301-340 two objects fall under 99 % coverage (311's cylinder
+    1.000 -> 0.972, 331's bottle 1.000 -> 0.974): the trims of the two sides cut
+    hidden surface (untrimmed sides lose none), and a higher trim cost for them
+    (5) keeps most of it (331: 0.994) but gives up the gain (PCL 0.054)."""
+    small_free_volume_m3: float = 2e-5
+    """...and above this seen-free volume (0.02 l, a 2.7 cm cube)."""
+    small_cut_min_points: int = 30
+    """Visible points each side of a small piece's hull cut keeps (not
+    `hull_cut_min_points`): with 8, random tabletop 24's bottle lost hidden surface
+    (coverage 1.000 -> 0.962), with 16 random 8's (1.000 -> 0.990); PCL seen-free
+    0.051 with 30, 0.0496 with 16, 0.049 with 8."""
     min_points: int = 30
     """No piece is completed again from fewer visible points..."""
     hull_cut_min_points: int = 8
@@ -116,16 +140,19 @@ class ThinSplitParams:
                 "thin split min_gain, min_predicted_gain: must be in (0, 1)"
             )
         for name in (
-            "min_points", "hull_cut_min_points", "max_pieces", "n_samples",
-            "score_points",
+            "min_points", "hull_cut_min_points", "small_cut_min_points",
+            "max_pieces", "n_samples", "score_points",
         ):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
                 raise ConfigError(
                     f"thin split {name}: must be a positive integer, got {v!r}"
                 )
-        if self.min_free_volume_m3 < 0:
-            raise ConfigError("thin split min_free_volume_m3: must be >= 0")
+        if not 0.0 <= self.small_free_fraction <= 1.0:
+            raise ConfigError("thin split small_free_fraction: must be in [0, 1]")
+        for name in ("min_free_volume_m3", "small_free_volume_m3"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"thin split {name}: must be >= 0")
 
 
 def _halfspaces(pts: np.ndarray) -> np.ndarray | None:
@@ -281,6 +308,7 @@ def split_thin_parts(
     eye = space.camera.camera2world[:3, 3]
     raw = np.asarray(labels, dtype=np.int64).copy()
     # per piece: [part k, selection, hull, fraction, samples, free, open, gaps next]
+    # (open: _BIG, _SMALL or 0, `_needs_split`)
     # (the gap partition is tried once per part, first; its pieces get plane cuts)
     pieces = []
     for h in hulls:
@@ -293,7 +321,8 @@ def split_thin_parts(
     while True:
         vol = sum(pc[2].volume_m3 for pc in pieces)
         free_vol = sum(pc[3] * pc[2].volume_m3 for pc in pieces)
-        cand = [i for i, pc in enumerate(pieces) if pc[6]]
+        small = free_vol > params.small_free_fraction * vol  # small pieces may be cut
+        cand = [i for i, pc in enumerate(pieces) if pc[6] == _BIG or (small and pc[6])]
         if not cand or free_vol <= params.object_free_fraction * vol:
             break  # the object as a whole is free enough: its pieces stay
         if 0 < max_total <= len(pieces):
@@ -303,12 +332,12 @@ def split_thin_parts(
         kids = None
         if count[k] < params.max_pieces:
             kids = _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up,
-                               params, rng, k, gaps)  # fmt: skip
+                               params, rng, k, gaps, pieces[i][6] == _SMALL)  # fmt: skip
         if kids is None:
             if gaps:  # the plane cuts remain
                 pieces[i][7] = False
             else:
-                pieces[i][6] = False
+                pieces[i][6] = 0
             continue
         count[k] += len(kids) - 1
         pieces[i : i + 1] = [
@@ -425,14 +454,29 @@ def cover_points(labels: np.ndarray, hulls: list[Hull], points: np.ndarray) -> l
     return out
 
 
-def _needs_split(frac: float, h: Hull, p: ThinSplitParams) -> bool:
-    return frac > p.max_free_fraction and frac * h.volume_m3 > p.min_free_volume_m3
+_BIG, _SMALL = 2, 1
+"""A piece that needs a cut by the main rule, or only by the small-piece rule."""
 
 
-def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, gaps):
+def _needs_split(frac: float, h: Hull, p: ThinSplitParams) -> int:
+    """_BIG, _SMALL or 0: which rule asks the piece to be cut (`ThinSplitParams`)."""
+    free = frac * h.volume_m3
+    if frac > p.max_free_fraction and free > p.min_free_volume_m3:
+        return _BIG
+    if frac > p.small_free_fraction and free > p.small_free_volume_m3:
+        return _SMALL
+    return 0
+
+
+def _split_once(
+    sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, gaps, small=False
+):
     """The children of one piece (each (sel, hull, fraction, samples, free)), or None
     when no partition gives pieces of enough points or the split gains too little.
-    With `gaps`, the bottom-up gap partition (`thin_gaps`) instead of a plane cut."""
+    With `gaps`, the bottom-up gap partition (`thin_gaps`) instead of a plane cut;
+    with `small` (a piece only the small-piece rule cuts), hull cuts only."""
+    if small:  # each side of its hull cut keeps small_cut_min_points
+        p = dataclasses.replace(p, hull_cut_min_points=p.small_cut_min_points)
     pts = pts_all[sel]
     idx = np.flatnonzero(sel)
     parent_free = frac * h.volume_m3
@@ -449,12 +493,13 @@ def _split_once(sel, h, frac, x, f, pts_all, build, space, eye, up, p, rng, k, g
         view = pts.mean(axis=0) - eye
         view = view / max(float(np.linalg.norm(view)), 1e-12)
         pc = p
-        if h.meta.get("hull_cut"):  # its cut can only be a hull cut
+        hull_only = small or bool(h.meta.get("hull_cut"))
+        if hull_only:  # its cut can only be a hull cut
             pc = dataclasses.replace(p, min_points=p.hull_cut_min_points)
         cut = best_cut(pts, h.vertices, x[f], up, view, pc, rng)
         if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
             return _hull_cut(sel, idx, h, x, f, pts, None, space, rng, p, parent_free)
-        if h.meta.get("hull_cut"):
+        if hull_only:
             # a side of a parent hull holds that hull's completion: completing a part
             # of its points again would give up the hidden volume it holds
             return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)

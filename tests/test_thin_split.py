@@ -260,3 +260,50 @@ def test_hull_cut_sides_need_fewer_points_than_a_completion():
 def test_a_cut_predicted_to_gain_what_a_split_must_gain_is_tried():
     p = ThinSplitParams()
     assert p.min_predicted_gain <= p.min_gain
+
+
+def test_small_pieces_are_hull_cut_only_in_an_object_mostly_seen_free(comb):
+    """Two slats as one piece (its hull bridges the gap between them), too small for
+    the main rule (min_free_volume_m3 set above its seen-free volume): the small-piece
+    rule cuts it at the gap, by hull cuts only (its own sides, trimmed, no new
+    completion); off, or in an object whose hulls are mostly hidden (a 0.1 m^3 hull
+    behind the panel), it stays whole."""
+    pts, space = comb
+    two = (pts[:, 2] > 0.03) & (pts[:, 2] < 0.36) & (pts[:, 1] < -0.05)
+    sub = pts[two]
+    build = _builder(sub, space)
+    labels = np.zeros(len(sub), dtype=np.int64)
+    one = build(labels == 0, 0)
+    before = _frame_fraction([one], space)
+    big_only = dict(min_free_volume_m3=1.0, small_free_volume_m3=0.0)
+    off = ThinSplitParams(**big_only)  # the default: off
+    _, hulls = split_thin_parts(labels, [one], sub, build, space, UP, 0, off)
+    assert len(hulls) == 1 and hulls[0] is one
+
+    p = ThinSplitParams(**big_only, small_free_fraction=0.08)
+    assert before > 2 * p.small_free_fraction
+    lab, hulls = split_thin_parts(labels, [one], sub, build, space, UP, 0, p)
+    assert len(hulls) == 2 and all(h.meta.get("hull_cut") for h in hulls)
+    assert _frame_fraction(hulls, space) < 0.4 * before
+    assert min(np.bincount(lab)) >= p.small_cut_min_points
+    _check_pieces(lab, hulls, sub)
+
+    # the same piece beside a large hidden hull: the object is not seen-free enough
+    hidden = bounded_hull(
+        np.array(np.meshgrid([-0.9, -0.5], [-0.3, 0.3], [0.05, 0.5])).reshape(3, -1).T,
+        "obj0-p1", 0, n_points=1, meta={"part": 1},
+    )  # fmt: skip
+    assert _frame_fraction([hidden], space) == 0.0
+    lab2 = np.append(labels, 1)
+    pts2 = np.vstack([sub, [[-0.7, 0.0, 0.3]]])
+    _, hulls = split_thin_parts(lab2, [one, hidden], pts2, build, space, UP, 0, p)
+    assert len(hulls) == 2 and hulls[0] is one
+
+
+def test_small_rule_params_are_checked():
+    with pytest.raises(ConfigError, match="small_free_fraction"):
+        ThinSplitParams(small_free_fraction=1.5)
+    with pytest.raises(ConfigError, match="small_free_volume_m3"):
+        ThinSplitParams(small_free_volume_m3=-1.0)
+    with pytest.raises(ConfigError, match="small_cut_min_points"):
+        ThinSplitParams(small_cut_min_points=0)
