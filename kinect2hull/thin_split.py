@@ -13,15 +13,12 @@ unfiltered depth image, so narrow gaps count as the benchmark counts them). Whil
 exceeds `max_free_fraction` (and the piece's free volume is not negligible) the part's
 points are split in two by a plane:
 
-- candidate normals: the support normal (up), the horizontal directions across and
-  along the view, and the principal axis of the part's points; candidate offsets: the
-  widest gap in the points' projection (a slat gap) and the median;
-- each candidate is scored without completing anything: the parent hull's seen-free
-  samples that still lie inside the hull of either side (each side: its visible points
-  and the parent hull's vertices on its side of the plane) are the free volume the cut
-  leaves; the candidate leaving the least wins (a side's hull lies in its half-space,
-  so it is tested only on the samples on its side, and a candidate is dropped as soon
-  as its first side leaves as many as the best so far);
+- the candidate cuts (`split_cuts.py`): normals up, across and along the view and
+  along the part points' principal axis, offsets at the widest gap of the points'
+  projection (a slat gap) and at the median; each scored without completing anything
+  by the parent hull's seen-free samples still inside the hull of either side (its
+  visible points and the parent hull's vertices on its side): the free volume the cut
+  leaves; the candidate leaving the least wins;
 - the two sides are completed and hulled again (`build`, the caller's own hull
   builder), and the split is kept only when the children's seen-free volume is at most
   `1 - min_gain` of the parent's; pieces recurse until small enough, below
@@ -52,12 +49,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError, DataError
 from .freespace import FreeSpace
 from .hull_samples import free_fraction, sample_hull, seen_free  # noqa: F401 (re-export)
 from .hulls import Hull
+from .split_cuts import best_cut
 
 
 @dataclass(frozen=True)
@@ -153,124 +150,6 @@ class ThinSplitParams:
         for name in ("min_free_volume_m3", "small_free_volume_m3"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"thin split {name}: must be >= 0")
-
-
-def _halfspaces(pts: np.ndarray) -> np.ndarray | None:
-    """(m, 4) outward facet planes of the hull of `pts`, None when flat or too few."""
-    if len(pts) < 5:
-        return None
-    try:
-        return ConvexHull(pts).equations
-    except QhullError:
-        return None
-
-
-def _inside(eq: np.ndarray | None, x: np.ndarray) -> np.ndarray:
-    if eq is None:
-        return np.zeros(len(x), dtype=bool)
-    return np.all(x @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1)
-
-
-def _axes(pts: np.ndarray, up: np.ndarray, view: np.ndarray) -> list[np.ndarray]:
-    """Candidate cut normals: up, across and along the (horizontal) view, the points'
-    principal axis; without near-duplicates."""
-    flat = view - (view @ up) * up
-    cands = [up]
-    if np.linalg.norm(flat) > 1e-6:
-        flat = flat / np.linalg.norm(flat)
-        cands += [np.cross(up, flat), flat]
-    c = pts - pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
-    cands.append(vt[0])
-    out: list[np.ndarray] = []
-    for a in cands:
-        a = a / np.linalg.norm(a)
-        if all(abs(float(a @ b)) < 0.97 for b in out):
-            out.append(a)
-    return out
-
-
-def _offsets(s: np.ndarray, min_points: int) -> list[float]:
-    """Cut offsets along one axis: the widest gap between the points' projections (a
-    slat gap) and the median, each leaving at least `min_points` on either side."""
-    n = len(s)
-    if n < 2 * min_points + 1:
-        return []
-    ss = np.sort(s)
-    lo, hi = min_points - 1, n - min_points  # gaps between ss[i] and ss[i + 1]
-    i = int(np.argmax(np.diff(ss[lo : hi + 1])))
-    return [0.5 * (ss[lo + i] + ss[lo + i + 1]), float(ss[n // 2])]
-
-
-def _score_points(q: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
-    """At most k of the points plus their hull vertices (the same hull)."""
-    if len(q) <= k:
-        return q
-    try:
-        hv = q[ConvexHull(q).vertices]
-    except QhullError:
-        hv = q[:0]
-    return np.vstack([q[np.sort(rng.choice(len(q), k, replace=False))], hv])
-
-
-def best_cut(
-    pts: np.ndarray,
-    vertices: np.ndarray,
-    free_samples: np.ndarray,
-    up: np.ndarray,
-    view: np.ndarray,
-    p: ThinSplitParams,
-    rng: np.random.Generator,
-) -> tuple[np.ndarray, float, int] | None:
-    """(normal, offset, free samples left) of the cut of a piece's visible points `pts`
-    leaving the fewest of the parent hull's seen-free samples `free_samples` inside
-    the two sides' hulls (each side: its points and the parent hull's `vertices` on its
-    side); None when no cut leaves both sides `min_points`."""
-    best = None
-    sub = _score_points(pts, p.score_points, rng)  # the sides: subsets of these
-    for a in _axes(pts, up, view):
-        s = sub @ a
-        sv = vertices @ a
-        fa = free_samples @ a
-        for c in _offsets(pts @ a, p.min_points):
-            left = _left(sub, vertices, free_samples, s <= c, sv <= c, fa, c,
-                         None if best is None else best[2])  # fmt: skip
-            if left is not None and (best is None or left < best[2]):
-                best = (a, float(c), left)
-    return best
-
-
-def _left(sub, vertices, free, side, vside, fa, c, bound):
-    """Free samples inside the two sides' hulls of the cut `a.x <= c` (`fa` = a.x of
-    the samples), or None once they reach `bound` (the cut cannot win).
-
-    Each side's hull lies in its half-space, so it can only hold the samples on its
-    side (within `_SIDE_SLACK_M` of the plane for the 1e-9 facet tolerance); the side
-    holding more samples is hulled first, so a losing cut is usually dropped before its
-    second hull is built.
-    """
-    if bound is not None and bound <= 0:
-        return None
-    near = (fa <= c + _SIDE_SLACK_M, fa > c - _SIDE_SLACK_M)
-    order = (0, 1) if np.count_nonzero(near[0]) >= np.count_nonzero(near[1]) else (1, 0)
-    covered = np.zeros(len(free), dtype=bool)
-    for j in order:
-        m = near[j]
-        if not m.any():
-            continue
-        ps = sub[side] if j == 0 else sub[~side]
-        vs = vertices[vside] if j == 0 else vertices[~vside]
-        idx = np.flatnonzero(m & ~covered)
-        if len(idx):
-            covered[idx] = _inside(_halfspaces(np.vstack([ps, vs])), free[idx])
-        if bound is not None and np.count_nonzero(covered) >= bound:
-            return None
-    return int(np.count_nonzero(covered))
-
-
-_SIDE_SLACK_M = 1e-6
-"""Samples this close past a cut plane are still tested against that side's hull
-(a hull's facet tolerance is 1e-9; this leaves room for sharp vertices)."""
 
 
 Build = Callable[[np.ndarray, int], Hull]

@@ -176,7 +176,7 @@ def test_params_are_checked():
 
 def _brute_cut(pts, vertices, free, up, view, p, rng):
     """best_cut without pruning or side restriction: both hulls of every candidate."""
-    from kinect2hull.thin_split import (
+    from kinect2hull.split_cuts import (
         _axes,
         _halfspaces,
         _inside,
