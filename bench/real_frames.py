@@ -29,7 +29,9 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
 - ms_fixed_rules, cpu_ms_fixed_rules: the same frame, same run, segmented with the
   rules before this issue's seen-free work (`free_space_carving=False`, so neither
   carved completion nor `thin_split`): the "today's figure" the time target compares
-  against (`--no-peer` skips it).
+  against (`--no-peer` skips it). `--no-thin-split` measures the carved completion
+  without `thin_split` (and so without trimming): the other end of the trade-off
+  between the time target and the seen-free one.
 
 `--dining-seeds A-B` adds the dining room rendered with those noise seeds
 (`synth_dining_seed_<s>`, outside the static sequence) and summarises their
@@ -140,6 +142,8 @@ def _small_far(cloud, objects) -> int:
 
 
 FIXED_RULES = {"free_space_carving": False, "thin_split": False}
+MEASURED: dict = {}
+"""SegmentConfig fields of the measured pipeline (`--no-thin-split`: carving alone)."""
 """The segmentation before the seen-free work: the peer timed beside each frame."""
 
 
@@ -173,7 +177,7 @@ def run_frame(
     from kinect2hull.segment import SegmentConfig
 
     fcfg = FilterConfig()
-    ts, cpu, res, objs, dec = _time(cloud, fcfg, SegmentConfig(), repeats)
+    ts, cpu, res, objs, dec = _time(cloud, fcfg, SegmentConfig(**MEASURED), repeats)
     ts0 = cpu0 = None
     if peer:
         ts0, cpu0, *_ = _time(cloud, fcfg, SegmentConfig(**FIXED_RULES), repeats)
@@ -322,6 +326,11 @@ def main() -> None:
         "the plane cuts alone, as before thin_trim)",
     )
     ap.add_argument(
+        "--no-thin-split",
+        action="store_true",
+        help="measure carving without thin_split (the time / seen-free trade-off)",
+    )
+    ap.add_argument(
         "--dining-seeds",
         default="",
         metavar="A-B",
@@ -335,6 +344,8 @@ def main() -> None:
     only = set(args.only.split(",")) if args.only else None
     if args.thin_split:
         _set_thin_split(args.thin_split)
+    if args.no_thin_split:
+        MEASURED["thin_split"] = False
 
     jobs = [(f.name, lambda f=f: _load_real(f)) for f in REAL]
     jobs += [(n, lambda n=n: _frame_from_room(n, 0)) for n in SYNTH]
@@ -394,7 +405,7 @@ def main() -> None:
         ),
         **_peer_summary(ok),
         **_seed_summary(frames),
-        "thin_split": args.thin_split or "default",
+        "thin_split": "off" if args.no_thin_split else (args.thin_split or "default"),
     }
     print(json.dumps(doc, indent=1))
 

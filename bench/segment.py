@@ -17,7 +17,8 @@ the outline costs at best.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json
     OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only --holdout
-    OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only --seeds 301-340
+    OMP_NUM_THREADS=1 .venv/bin/python bench/segment.py --json --layouts-only \
+        --seeds 301-340
 """
 
 from __future__ import annotations
@@ -52,10 +53,10 @@ from kinect2hull.segment import ObjectCloud, SegmentConfig, decompose_objects  #
 SCANS = ROOT / "data" / "sample_scans"
 
 
-def load(folder: Path):
+def load(folder: Path, fcfg: FilterConfig | None = None):
     inp = pipeline.resolve_frame(folder)
     cloud = pipeline.load_frame(inp, IngestConfig())
-    res = filter_cloud(cloud, FilterConfig(), np.random.default_rng(0))
+    res = filter_cloud(cloud, fcfg or FilterConfig(), np.random.default_rng(0))
     objs = [
         ObjectCloud(cloud.points_world[o], cloud.pixel_index[o], k)
         for k, o in enumerate(res.objects)

@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def seg():
-    spec = importlib.util.spec_from_file_location("bench_segment", ROOT / "bench/segment.py")
+    path = ROOT / "bench/segment.py"
+    spec = importlib.util.spec_from_file_location("bench_segment", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

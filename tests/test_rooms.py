@@ -193,7 +193,8 @@ def test_small_far_object_touching_another_joins_it_after_the_voxel_grid():
                                     cfg, 2)  # fmt: skip
         if joins:  # the small one joins the big one, in its place; the lone one stays
             assert [len(o) for o in out] == [2600, 100]
-            assert np.array_equal(out[0], np.arange(2500).tolist() + list(range(2600, 2700)))
+            joined = np.r_[np.arange(2500), np.arange(2600, 2700)]
+            assert np.array_equal(out[0], joined)
             assert np.array_equal(out[1], objs[1])
         else:  # nothing joins: the very same objects, order and ids
             assert out is objs
@@ -224,8 +225,9 @@ def test_no_small_far_object_of_the_tum_desk_touches_another():
         if len(p) >= 3 * cfg.cluster_min_points or r <= 2.0:
             continue
         far_small += 1
-        tol = float(cluster_tolerance_m(np.array([r]), cfg.cluster_tolerance_m,
-                                        cloud.camera.fx, 2.0 * cfg.window_px)[0])  # fmt: skip
+        tol = cluster_tolerance_m(
+            np.array([r]), cfg.cluster_tolerance_m, cloud.camera.fx, 2.0 * cfg.window_px
+        )[0]
         gap = min(float(t.query(p, k=1)[0].min()) for j, t in enumerate(trees) if j != i)
         assert gap > 0.8 * tol, (i, len(p), r, gap, tol)
     assert far_small >= 1  # the frame does have small far objects (isolated ones)
