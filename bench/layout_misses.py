@@ -17,7 +17,6 @@ were found (a bottle's back under its shoulder, surface the outlier filter dropp
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -29,37 +28,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-from segment import NAMED, load, parse_seeds, summarise  # noqa: E402
+from segment import (  # noqa: E402
+    NAMED,
+    config_from_pairs,
+    evaluate_layout,
+    load,
+    parse_seeds,
+    summarise,
+)
 
 from kinect2hull import pipeline  # noqa: E402
 from kinect2hull.config import FilterConfig  # noqa: E402
-from kinect2hull.evaluate import INSIDE_TOL_M, EvalConfig, evaluate_hulls  # noqa: E402
+from kinect2hull.errors import DataError  # noqa: E402
+from kinect2hull.evaluate import INSIDE_TOL_M  # noqa: E402
 from kinect2hull.exchange.scene_json import read_ground_truth  # noqa: E402
 from kinect2hull.hullops import inside_any  # noqa: E402
 from kinect2hull.segment import SegmentConfig, decompose_objects  # noqa: E402
 from kinect2hull.synth import SynthConfig  # noqa: E402
-
-
-def config(cls, pairs: list[str], flag: str):
-    """cls() with KEY=VAL fields (bool: True/False; None-able fields are skipped)."""
-    base = cls()
-    kinds = {f.name: type(getattr(base, f.name)) for f in dataclasses.fields(base)}
-    kw = {}
-    for item in pairs:
-        key, _, val = item.partition("=")
-        kind = kinds.get(key)
-        if kind is None or kind is type(None):
-            raise SystemExit(f"{flag} {item}: no settable {cls.__name__} field {key!r}")
-        if kind is bool and val not in ("True", "False"):
-            raise SystemExit(f"{flag} {item}: {key} takes True or False")
-        try:
-            kw[key] = (val == "True") if kind is bool else kind(val)
-        except ValueError:
-            raise SystemExit(f"{flag} {item}: not a {kind.__name__}") from None
-    try:
-        return dataclasses.replace(base, **kw)
-    except Exception as exc:  # the config's own range checks
-        raise SystemExit(f"{flag}: {exc}") from None
 
 
 def where(t, hulls, eye: np.ndarray, up: np.ndarray, d0: float) -> dict:
@@ -112,16 +97,17 @@ def frame(layout: str, seed: int, scfg, fcfg, tmp: Path, below: float) -> dict:
     folder = tmp / f"{layout}-{seed}"
     pipeline.run_synth(folder, SynthConfig(), seed, 1, layout=layout)
     truth, view, plane = read_ground_truth(folder / "scene.json")
-    objs, cam, depth, support = load(folder, fcfg)
-    hulls = decompose_objects(objs, cam, depth, support, scfg, np.random.default_rng(0))
-    rep = evaluate_hulls(
-        hulls,
-        truth,
-        np.random.default_rng(0),
-        EvalConfig(n_volume_samples=60000, n_recall_samples=10000),
-        view=view,
-        support_plane=plane,
+    try:
+        objs, cam, depth, support = load(folder, fcfg)
+    except DataError as exc:  # nothing left after filtering: every object missed
+        print(f"{layout} {seed}: {exc}", file=sys.stderr)
+        objs = []
+    hulls = (
+        decompose_objects(objs, cam, depth, support, scfg, np.random.default_rng(0))
+        if objs
+        else []
     )
+    rep = evaluate_layout(hulls, truth, view, plane)
     up = np.asarray(plane[:3], np.float64) if plane is not None else np.array([0, 0, 1.0])
     d0 = float(plane[3]) if plane is not None else 0.0
     for row in rep["objects"]:
@@ -161,8 +147,8 @@ def main() -> None:
         raise SystemExit(
             f"--seeds: expected seeds like 301-316 or 5,9,12, got {args.seeds!r}"
         ) from None
-    scfg = config(SegmentConfig, args.set, "--set")
-    fcfg = config(FilterConfig, args.filter_set, "--filter-set")
+    scfg = config_from_pairs(SegmentConfig, args.set, "--set")
+    fcfg = config_from_pairs(FilterConfig, args.filter_set, "--filter-set")
     with tempfile.TemporaryDirectory() as td:
         jobs = [("random", s) for s in seeds] + (
             [(n, 0) for n in NAMED] if args.named else []

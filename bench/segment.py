@@ -114,6 +114,42 @@ held-out set, were looked at once and led to one change; they are no longer held
 NAMED = ("occluder", "l-endon", "touching-boxes", "box-wall", "laptop")
 
 
+LAYOUT_EVAL = EvalConfig(n_volume_samples=60000, n_recall_samples=10000)
+"""Sample counts for scoring a generated layout (bench/segment, slices, layout_misses)."""
+
+
+def evaluate_layout(hulls, truth, view, plane) -> dict:
+    """`evaluate_hulls` of a generated layout's hulls, seeded, with its view and
+    support plane (seen-free volume and support penetration)."""
+    return evaluate_hulls(hulls, truth, np.random.default_rng(0), LAYOUT_EVAL,
+                          view=view, support_plane=plane)  # fmt: skip
+
+
+def config_from_pairs(cls, pairs: list[str], flag: str):
+    """cls() with the KEY=VAL fields of a command line flag (bool: True or False);
+    a bad key, value or range is one line naming the flag and exit 1."""
+    import dataclasses
+
+    base = cls()
+    kinds = {f.name: type(getattr(base, f.name)) for f in dataclasses.fields(base)}
+    kw = {}
+    for item in pairs:
+        key, _, val = item.partition("=")
+        kind = kinds.get(key)
+        if kind is None or kind is type(None):
+            raise SystemExit(f"{flag} {item}: no settable {cls.__name__} field {key!r}")
+        if kind is bool and val not in ("True", "False"):
+            raise SystemExit(f"{flag} {item}: {key} takes True or False")
+        try:
+            kw[key] = (val == "True") if kind is bool else kind(val)
+        except ValueError:
+            raise SystemExit(f"{flag} {item}: not a {kind.__name__}") from None
+    try:
+        return dataclasses.replace(base, **kw)
+    except Exception as exc:  # the config's own range checks
+        raise SystemExit(f"{flag}: {exc}") from None
+
+
 def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
     """synth -> filter -> segment -> evaluate for one layout; per-object rows."""
     from kinect2hull.synth import SynthConfig
@@ -130,14 +166,7 @@ def layout_frame(layout: str, seed: int, cfg: SegmentConfig, tmp: Path) -> dict:
                 "objects": [{"name": t.name, "kind": t.kind, **missed}
                             for t in truth]}  # fmt: skip
     ms, hulls = timed(frame, cfg, 1)
-    r = evaluate_hulls(
-        hulls,
-        truth,
-        np.random.default_rng(0),
-        EvalConfig(n_volume_samples=60000, n_recall_samples=10000),
-        view=view,
-        support_plane=plane,
-    )
+    r = evaluate_layout(hulls, truth, view, plane)
     floor = seen_free_floor(truth, view, cfg.silhouette_px, frame[1].fx)
     for o in r["objects"]:
         o["seen_free_floor"] = floor[o["name"]]

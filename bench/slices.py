@@ -17,7 +17,6 @@ seen-free volume and excess volume (`kinect2hull evaluate`).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import tempfile
@@ -29,12 +28,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 import numpy as np  # noqa: E402
-from segment import load  # noqa: E402
+from segment import config_from_pairs, evaluate_layout, load  # noqa: E402
 
 from kinect2hull import pipeline  # noqa: E402
 from kinect2hull.evaluate import (  # noqa: E402
-    EvalConfig,
-    evaluate_hulls,
     inside_any,
     occupancy,
     seen_free,
@@ -54,26 +51,6 @@ COLOURS = {
 }
 
 
-def _config(pairs: list[str]) -> SegmentConfig:
-    base = SegmentConfig()
-    kinds = {f.name: type(getattr(base, f.name)) for f in dataclasses.fields(base)}
-    kw = {}
-    for item in pairs:
-        key, _, val = item.partition("=")
-        if key not in kinds:
-            raise SystemExit(f"--set {item}: no SegmentConfig field {key!r}")
-        if kinds[key] is bool and val not in ("True", "False"):
-            raise SystemExit(f"--set {item}: {key} takes True or False")
-        try:
-            kw[key] = (val == "True") if kinds[key] is bool else kinds[key](val)
-        except ValueError:
-            raise SystemExit(f"--set {item}: not a {kinds[key].__name__}") from None
-    try:
-        return dataclasses.replace(base, **kw)
-    except ValueError as exc:  # the config's own range checks
-        raise SystemExit(f"--set: {exc}") from None
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layout", default="random")
@@ -83,7 +60,7 @@ def main() -> None:
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VAL",
                     help="SegmentConfig fields")  # fmt: skip
     args = ap.parse_args()
-    cfg = _config(args.set)
+    cfg = config_from_pairs(SegmentConfig, args.set, "--set")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -98,9 +75,7 @@ def main() -> None:
         truth, view, plane = read_ground_truth(folder / "scene.json")
         objs, cam, depth, support = load(folder)
     hulls = decompose_objects(objs, cam, depth, support, cfg, np.random.default_rng(0))
-    rep = evaluate_hulls(hulls, truth, np.random.default_rng(0),
-                         EvalConfig(n_volume_samples=60000, n_recall_samples=10000),
-                         view=view, support_plane=plane)  # fmt: skip
+    rep = evaluate_layout(hulls, truth, view, plane)
     rows = {r["name"]: r for r in rep["objects"]}
     if args.object not in rows:
         raise SystemExit(f"--object {args.object}: not in the scene ({sorted(rows)})")

@@ -48,8 +48,11 @@ def test_config_fields_are_checked(lm):
     from kinect2hull.config import FilterConfig
     from kinect2hull.segment import SegmentConfig
 
-    assert lm.config(SegmentConfig, ["corner_sweep=False"], "--set").corner_sweep is False
-    assert lm.config(FilterConfig, ["radius_m=0.02"], "--filter-set").radius_m == 0.02
+    parse = lm.config_from_pairs
+    assert parse(SegmentConfig, ["corner_sweep=False"], "--set").corner_sweep is False
+    assert parse(FilterConfig, ["radius_m=0.02"], "--filter-set").radius_m == 0.02
+    with pytest.raises(SystemExit):
+        parse(FilterConfig, ["radius_m=-1"], "--filter-set")  # the config's own range
     for bad in (["nope=1"], ["corner_sweep=0"], ["silhouette_px=x"]):
         with pytest.raises(SystemExit):
-            lm.config(SegmentConfig, bad, "--set")
+            parse(SegmentConfig, bad, "--set")
