@@ -10,8 +10,9 @@ lies: 20000 seeded surface samples, split by height (lowest fifth, middle, top f
 of the object), by side (front: within 45 deg of the horizontal direction to the
 camera, back: beyond 135 deg, side: between) and by how far outside the nearest hull
 they are (median, max). Also the summary keys of bench/segment.py for the random
-seeds, plus seen_free_total. A diagnosis tool: it is how the causes in the issue notes
-were found (a bottle's back under its shoulder, surface the outlier filter dropped).
+seeds (seen_free_total included; the floor is only measured by bench/segment.py).
+A diagnosis tool: it is how the causes in the issue notes were found (a bottle's back
+under its shoulder, surface the outlier filter dropped).
 """
 
 from __future__ import annotations
@@ -155,13 +156,7 @@ def main() -> None:
         )
         frames = [frame(lay, s, scfg, fcfg, Path(td), args.below) for lay, s in jobs]
     rand = [f for f in frames if f["layout"] == "random"]
-    rows = [o for f in rand for o in f["objects"]]
-    vol = np.array([o["true_volume_m3"] for o in rows])
-    sf = np.array([o.get("seen_free_volume") or 0.0 for o in rows])
-    summary = {
-        **summarise(rand),
-        "seen_free_total": round(float((sf * vol).sum() / vol.sum()), 4),
-    }
+    summary = summarise(rand)
     for key in (
         "per_kind",
         "ms_median",

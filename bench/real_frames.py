@@ -142,9 +142,9 @@ def _small_far(cloud, objects) -> int:
 
 
 FIXED_RULES = {"free_space_carving": False, "thin_split": False}
+"""The segmentation before the seen-free work: the peer timed beside each frame."""
 MEASURED: dict = {}
 """SegmentConfig fields of the measured pipeline (`--no-thin-split`: carving alone)."""
-"""The segmentation before the seen-free work: the peer timed beside each frame."""
 
 
 def _time(cloud, fcfg, scfg, repeats: int):
@@ -277,17 +277,17 @@ def _peer_summary(ok: list[dict]) -> dict:
 
 
 def _seed_range(spec: str) -> list[int]:
-    """Seeds of "A-B" (inclusive) or "A"; [] for ""; ValueError naming the value."""
+    """Seeds of "A-B" (inclusive) or "A" (bench/segment's grammar); [] for "";
+    ValueError naming the value."""
     if not spec:
         return []
-    lo, sep, hi = spec.partition("-")
+    sys.path.insert(0, str(ROOT / "bench"))
+    from segment import parse_seeds
+
     try:
-        a, b = int(lo), int(hi) if sep else int(lo)
+        return parse_seeds(spec)
     except ValueError:
-        raise ValueError(f"expected A-B (integers), got {spec!r}") from None
-    if a < 0 or b < a:
-        raise ValueError(f"expected 0 <= A <= B, got {spec!r}")
-    return list(range(a, b + 1))
+        raise ValueError(f"expected A-B (integers, 0 <= A <= B), got {spec!r}") from None
 
 
 def _seed_summary(frames: dict) -> dict:
