@@ -134,7 +134,8 @@ def _scan_numpy(s, free, c0, cost, n_free, order):
         sk = s[m, k]
         o = np.argsort(-sk, kind="stable")
         ss = sk[o]
-        gain = np.cumsum(np.where(free[m][o], 1.0, -cost))
+        fo = free[m][o]
+        gain = np.cumsum(fo) - cost * np.cumsum(~fo)  # (counts: exact for any cost)
         # a cut just below the j-th largest projection removes samples 0..j: it lies
         # midway to the next one (all beyond c0 here) or at c0 after the last, and
         # only between distinct projections (ties are cut together)
@@ -150,32 +151,103 @@ def _scan_numpy(s, free, c0, cost, n_free, order):
     return best_g, best_k, best_c
 
 
+_SCAN_BUCKETS = 64
+"""Buckets per normal of `_scan_kernel`'s first pass (an upper bound on its gain)."""
+
+
 @njit(cache=True)
 def _scan_kernel(s, free, c0, cost, n_free, order):  # pragma: no cover - compiled
-    """`_scan_numpy`, compiled: the same cuts, the same ties."""
+    """`_scan_numpy`, compiled: the same cut, the same ties, found with less sorting.
+
+    A first pass bounds each normal's gain without sorting: its projections beyond c0
+    go to `_SCAN_BUCKETS` equal buckets (monotone in the projection), and a cut whose
+    lowest removed sample lies in bucket b removes at most the free samples of buckets
+    >= b and at least the hidden ones of buckets > b. The normals are then searched
+    exactly (free and hidden projections sorted apart and merged from the top) in
+    decreasing bound, until a bound cannot beat the best gain (ties: lower index).
+    Within a normal the walk stops once the free samples left cannot lift the gain
+    above its best so far. (`n_free`, the numpy scan's bound, is not needed here.)
+    """
     n = s.shape[0]
-    best_g, best_k, best_c = -np.inf, -1, 0.0
-    vals = np.empty(n)
-    fr = np.empty(n, dtype=np.bool_)
-    for k in order:
-        if best_k >= 0 and (n_free[k] < best_g or (n_free[k] == best_g and k > best_k)):
-            break
-        m = 0
+    nb = _SCAN_BUCKETS
+    m = len(order)
+    bound = np.empty(m)
+    cf = np.zeros(nb, dtype=np.int64)
+    ch = np.zeros(nb, dtype=np.int64)
+    for q in range(m):
+        k = order[q]
+        c = c0[k]
+        top = c
         for i in range(n):
-            if s[i, k] > c0[k]:
-                vals[m] = s[i, k]
-                fr[m] = free[i]
-                m += 1
-        o = np.argsort(-vals[:m], kind="mergesort")
-        g = 0.0
+            if s[i, k] > top:
+                top = s[i, k]
+        cf[:] = 0
+        ch[:] = 0
+        scale = nb / (top - c) if top > c else 0.0
+        for i in range(n):
+            v = s[i, k]
+            if v > c:
+                b = min(int((v - c) * scale), nb - 1)
+                if free[i]:
+                    cf[b] += 1
+                else:
+                    ch[b] += 1
+        bb = -np.inf
+        nf = 0
+        nh = 0
+        for b in range(nb - 1, -1, -1):
+            nf += cf[b]
+            bb = max(bb, nf - cost * nh)  # free in buckets >= b, hidden in > b
+            nh += ch[b]
+        bound[q] = bb
+    best_g, best_k, best_c = -np.inf, -1, 0.0
+    vf = np.empty(n)
+    vh = np.empty(n)
+    for q in np.argsort(-bound, kind="mergesort"):
+        k = order[q]
+        if best_k >= 0 and bound[q] < best_g:
+            break
+        if best_k >= 0 and bound[q] == best_g and k > best_k:
+            continue
+        c = c0[k]
+        mf = 0
+        mh = 0
+        for i in range(n):
+            v = s[i, k]
+            if v > c:
+                if free[i]:
+                    vf[mf] = v
+                    mf += 1
+                else:
+                    vh[mh] = v
+                    mh += 1
+        a = np.sort(vf[:mf])
+        b = np.sort(vh[:mh])
+        i, j = mf - 1, mh - 1
+        nf = 0
+        nh = 0
         kg, kc, found = -np.inf, 0.0, False
-        for j in range(m):
-            v = vals[o[j]]
-            g += 1.0 if fr[o[j]] else -cost
-            nxt = vals[o[j + 1]] if j + 1 < m else c0[k]
-            cj = max(0.5 * (v + nxt), c0[k])
+        while i >= 0 or j >= 0:
+            # the next distinct projection from the top, all its samples together
+            v = a[i] if j < 0 or (i >= 0 and a[i] >= b[j]) else b[j]
+            while i >= 0 and a[i] == v:
+                nf += 1
+                i -= 1
+            while j >= 0 and b[j] == v:
+                nh += 1
+                j -= 1
+            if i >= 0 and (j < 0 or a[i] >= b[j]):
+                nxt = a[i]
+            elif j >= 0:
+                nxt = b[j]
+            else:
+                nxt = c
+            g = nf - cost * nh
+            cj = max(0.5 * (v + nxt), c)
             if v > cj and v > nxt and (not found or g > kg):
                 kg, kc, found = g, cj, True
+            if found and nf + (i + 1) - cost * nh <= kg:
+                break  # even every free sample left would not beat kg
         if found and (best_k < 0 or kg > best_g or (kg == best_g and k < best_k)):
             best_g, best_k, best_c = kg, k, kc
     return best_g, best_k, best_c

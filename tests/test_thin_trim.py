@@ -167,7 +167,8 @@ def test_compiled_scan_finds_the_numpy_cuts():
         normals /= np.linalg.norm(normals, axis=1, keepdims=True)
         vis = rng.random((20, 3)) * 0.4
         free = rng.random(n) < rng.random()
-        args = (vis, normals, x, free, 0.01 * (trial % 2), 1.0 + trial % 4)
+        cost = 1.0 + trial % 4 + (0.37 if trial % 5 == 0 else 0.0)  # and not integral
+        args = (vis, normals, x, free, 0.01 * (trial % 2), cost)
         for min_free in (1, 5):
             a = best_plane(*args, min_free=min_free, compiled=True)
             b = best_plane(*args, min_free=min_free, compiled=False)
