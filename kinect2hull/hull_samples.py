@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from .freespace import FreeSpace
+from .hullops import _cross
 from .hulls import Hull
 
 
@@ -33,7 +34,7 @@ def sample_hull(
     c = np.asarray(hull.centroid, dtype=np.float64)
     tri = hull.vertices[hull.faces]  # (m, 3, 3)
     a, b, d = tri[:, 0] - c, tri[:, 1] - c, tri[:, 2] - c
-    vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, d)))
+    vol = np.abs(np.einsum("ij,ij->i", a, _cross(b, d)))
     tot = float(vol.sum())
     if n <= 0 or tot <= 0.0 or not np.isfinite(tot):
         return np.zeros((0, 3))

@@ -61,6 +61,14 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
+def cross3(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors in Python floats: np.cross's formula (the same
+    roundings, so the same bits) without its array overhead (~20 us a call)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def hull_of_qhull(
     pts: np.ndarray,
     ch: ConvexHull,

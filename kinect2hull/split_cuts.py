@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from .hullops import cross3
+
 if TYPE_CHECKING:
     from .thin_split import ThinSplitParams
 
@@ -45,7 +47,7 @@ def _axes(pts: np.ndarray, up: np.ndarray, view: np.ndarray) -> list[np.ndarray]
     cands = [up]
     if np.linalg.norm(flat) > 1e-6:
         flat = flat / np.linalg.norm(flat)
-        cands += [np.cross(up, flat), flat]
+        cands += [cross3(up, flat), flat]
     c = pts - pts.mean(axis=0)
     _, _, vt = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
     cands.append(vt[0])

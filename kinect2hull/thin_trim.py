@@ -257,12 +257,13 @@ def clip_hull(h: Hull, planes: np.ndarray, vis: np.ndarray) -> Hull | None:
     """The hull of the polytope `planes @ [x, 1] <= 0` (h's planes and more) and of the
     points of `vis` outside it (raw positions h does not hold), named and labelled as
     `h`; None when `vis` has no point strictly inside or a visible point is lost."""
-    inner = np.all(vis @ planes[:, :3].T + planes[:, 3] < -1e-9, axis=1)
+    dist = vis @ planes[:, :3].T + planes[:, 3]
+    inner = np.all(dist < -1e-9, axis=1)
     if not inner.any():
         return None
     try:
         verts = polytope_from_planes(planes, vis[inner].mean(axis=0))
-        out = ~np.all(vis @ planes[:, :3].T + planes[:, 3] <= 0.0, axis=1)
+        out = ~np.all(dist <= 0.0, axis=1)
         hh = bounded_hull(
             np.vstack([verts, vis[out]]),
             h.id,

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from .hullops import cross3
+
 
 class VisiblePoints:
     """What the cut candidates need of a piece's visible points, computed once: their
@@ -89,9 +91,9 @@ def silhouette_normals(pts: np.ndarray, eye: np.ndarray) -> np.ndarray:
     if len(pts) < 3 or np.linalg.norm(f) < 1e-9:
         return np.zeros((0, 3))
     f = f / np.linalg.norm(f)
-    e1 = np.cross(f, [1.0, 0.0, 0.0] if abs(f[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 = cross3(f, [1.0, 0.0, 0.0] if abs(f[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(f, e1)
+    e2 = cross3(f, e1)
     depth = r @ f
     if np.any(depth <= 1e-6):
         return np.zeros((0, 3))

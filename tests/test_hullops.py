@@ -113,3 +113,17 @@ def test_hull_of_qhull_matches_hull_from_points(seed):
     n = np.cross(v[a.faces[:, 1]] - v[a.faces[:, 0]], v[a.faces[:, 2]] - v[a.faces[:, 0]])
     assert np.all(np.einsum("ij,ij->i", n, v[a.faces[:, 0]] - a.centroid) > 0)
     assert a.contains(pts, tol_m=1e-9).all()
+
+
+def test_cross_helpers_give_numpy_cross_bit_for_bit():
+    """`cross3` (two vectors) and `_cross` (rows) round as np.cross does: the callers
+    (sample weights, cut axes, silhouette frames) keep their results to the bit."""
+    from kinect2hull.hullops import _cross, cross3
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(2000, 3)) * 10.0 ** rng.uniform(-6, 3, size=(2000, 1))
+    b = rng.normal(size=(2000, 3))
+    assert np.array_equal(_cross(a, b), np.cross(a, b))
+    for u, v in zip(a[:500], b[:500], strict=True):
+        assert np.array_equal(cross3(u, v), np.cross(u, v))
+    assert np.array_equal(cross3([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0])
