@@ -307,3 +307,32 @@ def test_small_rule_params_are_checked():
         ThinSplitParams(small_free_volume_m3=-1.0)
     with pytest.raises(ConfigError, match="small_cut_min_points"):
         ThinSplitParams(small_cut_min_points=0)
+
+
+def test_joggled_side_hulls_hold_the_samples_the_exact_hull_holds():
+    """`split_cuts._halfspaces` joggles qhull's input: on surface-like point sets
+    (points on box faces, duplicates included) every sample farther than 1e-7 m from
+    the hull's boundary gets the exact hull's answer, and flat sets stay None."""
+    from scipy.spatial import ConvexHull
+
+    from kinect2hull.split_cuts import _halfspaces, _inside
+
+    g = np.random.default_rng(4)
+    for trial in range(30):
+        n = int(g.integers(20, 300))
+        lo, size = g.uniform(-1.0, 1.0, 3), g.uniform(0.01, 0.5, 3)
+        pts = lo + g.random((n, 3)) * size
+        face = g.integers(0, 3, n)  # most points on one of three faces
+        pts[np.arange(n), face] = lo[face]
+        pts = np.vstack([pts, pts[: n // 10]])  # exact duplicates
+        x = lo - 0.1 * size + g.random((2000, 3)) * 1.2 * size
+        exact = ConvexHull(pts).equations
+        d = np.max(x @ exact[:, :3].T + exact[:, 3], axis=1)
+        far = np.abs(d) > 1e-7
+        got = _inside(_halfspaces(pts), x)
+        assert np.array_equal(got[far], d[far] <= 0), trial
+        assert got[d < -1e-7].all() and not got[d > 1e-7].any()
+    flat = g.random((50, 3))
+    flat[:, 2] = 0.3
+    assert _halfspaces(flat) is None
+    assert _halfspaces(g.random((4, 3))) is None
