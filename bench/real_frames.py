@@ -20,7 +20,9 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
   (another object within 10 cm);
 - seen_free_fraction: hull volume in front of the measured depth by more than the
   noise band (3 sigma_z(z) + q(z)) over the total hull volume (Monte-Carlo, 3000
-  samples per hull, seeded);
+  samples per hull, seeded); hull_volume_m3 and seen_free_volume_m3 (their
+  product) beside it: a change that removes hidden-space volume raises the share
+  with the same seen-free volume;
 - points_inside: own object points inside the hulls (plane tolerance 1e-9 m), and
   points_inside_margin (1 cm);
 - ms, cpu_ms: median wall and process (CPU) time of filter + segment over --repeats
@@ -200,6 +202,8 @@ def run_frame(
         ok = bool(ok and d_err <= 0.1)
     pts = np.concatenate([o.points_world for o in objs])
     ev = evaluate_points(dec.hulls, pts)
+    sf = seen_free_fraction(dec.hulls, cloud, np.random.default_rng(0))
+    vol = float(sum(h.volume_m3 for h in dec.hulls))
     out = {
         "support_kind": kind,
         "support_normal": None
@@ -213,10 +217,9 @@ def run_frame(
         "objects": len(res.objects),
         "hulls": len(dec.hulls),
         "small_far_objects": _small_far(cloud, res.objects),
-        "seen_free_fraction": round(
-            seen_free_fraction(dec.hulls, cloud, np.random.default_rng(0)), 4
-        ),
-        "hull_volume_m3": round(float(sum(h.volume_m3 for h in dec.hulls)), 5),
+        "seen_free_fraction": round(sf, 4),
+        "hull_volume_m3": round(vol, 5),
+        "seen_free_volume_m3": round(sf * vol, 5),
         "points_inside": ev["points_inside"],
         "points_inside_margin": ev["points_inside_margin"],
         "warnings": list(getattr(res, "warnings", ()) or ()),

@@ -3,15 +3,16 @@ true object, where they reach into space the camera sees to be empty, and where 
 true object is left uncovered.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/slices.py --layout random --seed 5 \\
-        --object bottle_2 --out slices.png [--set corner_sweep=False ...]
+        --object bottle_2 --out slices.png [--set corner_sweep=False ...] \\
+        [--filter-set radius_min_neighbors=0 ...] [--slices 4] [--z-range LO HI]
 
-Four horizontal slices from the table to the object's top, each a 160 x 160 grid over
-the object's and its hulls' footprint. Colours: green = hull, not seen free; red =
-hull in seen-free space (the noise-free depth of scene.json shows it empty, with the
-evaluation's band); black = true object outside every hull; tan = other objects'
-hulls; grey = hidden; light blue = seen free; blue outline = the true object; the
-magenta arrow points toward the camera. The title gives the object's coverage,
-seen-free volume and excess volume (`kinect2hull evaluate`).
+--slices horizontal slices (4) from the table to the object's top (or over --z-range),
+each a 160 x 160 grid over the object's and its hulls' footprint. Colours: green =
+hull, not seen free; red = hull in seen-free space (the noise-free depth of scene.json
+shows it empty, with the evaluation's band); black = true object outside every hull;
+tan = other objects' hulls; grey = hidden; light blue = seen free; blue outline = the
+true object; the magenta arrow points toward the camera. The title gives the object's
+coverage, seen-free volume and excess volume (`kinect2hull evaluate`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np  # noqa: E402
 from segment import config_from_pairs, evaluate_layout, load  # noqa: E402
 
 from kinect2hull import pipeline  # noqa: E402
+from kinect2hull.config import FilterConfig  # noqa: E402
 from kinect2hull.evaluate import (  # noqa: E402
     inside_any,
     occupancy,
@@ -59,8 +61,16 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True, help="PNG to write")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VAL",
                     help="SegmentConfig fields")  # fmt: skip
+    ap.add_argument("--filter-set", nargs="*", default=[], metavar="KEY=VAL",
+                    help="FilterConfig fields")  # fmt: skip
+    ap.add_argument("--slices", type=int, default=4, help="how many heights")
+    ap.add_argument("--z-range", nargs=2, type=float, metavar=("LO", "HI"),
+                    help="lowest and highest slice, world z")  # fmt: skip
     args = ap.parse_args()
+    if args.slices < 1:
+        ap.error("--slices: expected at least 1")
     cfg = config_from_pairs(SegmentConfig, args.set, "--set")
+    fcfg = config_from_pairs(FilterConfig, args.filter_set, "--filter-set")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,7 +83,7 @@ def main() -> None:
         except ValueError as exc:  # an unknown layout
             raise SystemExit(f"--layout {args.layout}: {exc}") from None
         truth, view, plane = read_ground_truth(folder / "scene.json")
-        objs, cam, depth, support = load(folder)
+        objs, cam, depth, support = load(folder, fcfg)
     hulls = decompose_objects(objs, cam, depth, support, cfg, np.random.default_rng(0))
     rep = evaluate_layout(hulls, truth, view, plane)
     rows = {r["name"]: r for r in rep["objects"]}
@@ -89,8 +99,10 @@ def main() -> None:
     eye = np.asarray(view.eye, np.float64)
     toward = eye[:2] - (lo[:2] + hi[:2]) / 2
     toward /= max(float(np.linalg.norm(toward)), 1e-9)
-    fig, axes = plt.subplots(1, 4, figsize=(20, 5.2))
-    for ax, z in zip(axes, np.linspace(max(lo[2], 0.005), hi[2] - 0.01, 4), strict=True):
+    z0, z1 = args.z_range if args.z_range else (max(lo[2], 0.005), hi[2] - 0.01)
+    fig, axes = plt.subplots(1, args.slices, figsize=(5 * args.slices, 5.2))
+    axes = np.atleast_1d(axes)
+    for ax, z in zip(axes, np.linspace(z0, z1, args.slices), strict=True):
         p = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, z)], axis=1)
         true = occupancy(obj, p)
         hin = inside_any(mine, p, tol_m=0.0)

@@ -68,9 +68,10 @@ class CompletionParams:
     silhouette_px: float
     flat_top_slab_m: float = 0.01
     flat_top_fraction: float = 0.6
-    occluded_extent_factor: float = 2.0
+    occluded_extent_factor: float = 1.5
     corner_sweep: bool = True
     back_from_sources: bool = True
+    occluded_width_factor: float = 0.5
     upright_tol_m: float = 0.005
     max_source_points: int = 200
 
@@ -380,14 +381,15 @@ def complete_carved(
        With `corner_sweep`, each sweep that moved takes a second step perpendicular to
        its first (`_corner_sweep`), into the shadow's corners; a hole at the
        occluder's edge counts as hidden by its nearer neighbour (`FreeSpace.near`);
-    2. away from the camera by the thickness prior T (from the hull vertices and,
-       with `back_from_sources`, the visible sources too; depth ~ width minus what is
-       seen, per horizontal slab: `_slice_thickness`; only `min_thickness_m` when the
-       top outlines the footprint of a part that reaches the support: a top as deep as
-       wide, or as wide as the part with the background seen behind its far edge, and
-       holding the part's visible points in its outline (`_top_outlines_footprint`),
-       each point along its own viewing ray made horizontal, clipped beyond
-       `min_thickness_m`;
+    2. away from the camera by the thickness prior T (from the hull vertices and, with
+       `back_from_sources`, the visible sources too; depth ~ width minus what is seen,
+       per horizontal slab: `_slice_thickness`, plus `occluded_width_factor` times the
+       width the sweeps of step 1 added across the view; only `min_thickness_m` when
+       the top outlines the footprint of a part that reaches the support: a top as deep
+       as wide, or as wide as the part with the background seen behind its far edge,
+       and holding the part's visible points in its outline
+       (`_top_outlines_footprint`), each point along its own viewing ray made
+       horizontal, clipped beyond `min_thickness_m`;
     3. silhouette growth by `silhouette_px` pixels across and up (inside the
        min-filtered band, so never into seen-free space);
     4. straight down to `ground_below_m` below the support plane, clipped: a part
@@ -420,10 +422,13 @@ def complete_carved(
         if len(swept):  # else the visible hull is the swept set's hull
             e = _hull_vertices(np.vstack([hull_v, swept]))
     width = float(np.ptp(e @ across)) + 2.0 * g
-    t = float(
-        np.clip(_slice_thickness(pts, up, view, across, g, p),
-                p.min_thickness_m, p.max_thickness_m)
-    )  # fmt: skip
+    # the depth prior of what is seen, plus a share of the width the sweeps found
+    # hidden beside it: a part whose outline an occluder cuts may be wider behind it
+    # (a bottle seen only by its shoulder above a box: its body is wider, and deeper)
+    hidden_w = max(width - (float(np.ptp(pts @ across)) + 2.0 * g), 0.0)
+    t0 = _slice_thickness(pts, up, view, across, g, p)
+    t0 += p.occluded_width_factor * p.depth_factor * hidden_w
+    t = float(np.clip(t0, p.min_thickness_m, p.max_thickness_m))
     stands = False
     flat_top = False
     if plane is not None:

@@ -168,6 +168,31 @@ class FreeSpace:
         out |= ok & (dr <= 0) & ~mine
         return out, ok & mine
 
+    def part_mask(
+        self, pixels: np.ndarray, depth_m: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(h*w,) bool: a part's own pixels for its sweeps (`clip` with `own_part`):
+        `pixel_mask` of its `pixels`, without the pixels that show a surface nearer
+        than the part's nearest point (`depth_m`: its points' depths along the optical
+        axis; None keeps the whole closed mask) by more than the noise band.
+
+        The mask is closed over the sparse (downsampled) pixels, so beside an occluder
+        it reaches over the occluder's edge. There the pixel shows the occluder, not the
+        part: a sweep that counted it as the part's own would stop after its neutral
+        steps (a cylinder whose front is hidden behind a box, seen only by part of its
+        top, then stayed that part of its top), where it is in fact behind the occluder
+        and goes on into its shadow."""
+        cam = self.camera
+        mask = pixel_mask(pixels, cam.width, cam.height)
+        if self.raw is None or depth_m is None or len(depth_m) == 0:
+            return mask
+        z0 = float(np.min(depth_m))
+        band = self.tol_m + self.tol_sigma * float(kinect_sigma_z_m(np.array([z0]))[0])
+        idx = np.flatnonzero(mask)
+        d = self.raw.reshape(-1).take(idx)
+        mask[idx[(d > 0) & (d < z0 - band)]] = False
+        return mask
+
     def free(self, points_world: np.ndarray) -> np.ndarray:
         """(n,) bool: world points the camera saw to be empty (beyond the band)."""
         return self.blocked(points_world, None)

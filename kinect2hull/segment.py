@@ -23,7 +23,7 @@ import numpy as np
 from .camera import Camera
 from .completion import COMPLETION_METHODS, CompletionParams, complete_points
 from .errors import ConfigError, DataError
-from .freespace import FreeSpace, free_depth_image, owner_image, pixel_mask
+from .freespace import FreeSpace, free_depth_image, owner_image
 from .hullops import bounded_hull
 from .hulls import Hull
 from .pieces import Decomposition, ObjectCloud, denoise  # noqa: F401 (re-exported)
@@ -134,15 +134,37 @@ class SegmentConfig:
     space and grows into occluded (unknown) space (`completion.complete_carved`);
     False restores the fixed rules (extrusion, drop when the lowest point is within
     `ground_contact_m` of the support)."""
-    occluded_extent_factor: float = 2.0
+    occluded_extent_factor: float = 1.5
     """How far a part may be completed into occluded space across or toward the view,
-    in multiples of its visible extent (the free space usually stops it sooner)."""
+    in multiples of its visible extent (the free space usually stops it sooner). 2.0
+    until the sweeps went past occluder edges (`sweep_past_occluder_edges`); with
+    them, 1.5 keeps the coverage (objects under 99 % on the random layouts 1-24,
+    301-316, 341-372, 373-404: 31 at 1.5 and 2.0, 44 at 1.0) with less seen-free
+    volume (seen-free over true volume 0.274 / 0.234 / 0.264 / 0.213 against 0.294 /
+    0.262 / 0.303 / 0.243 at 2.0); chosen on those diagnostic seeds."""
     back_from_sources: bool = True
     """The carved extrusion away from the camera starts from the visible source points
     as well as from the hull vertices (`completion.complete_carved` step 2): per-point
     clipping makes it non-affine, and a bottle's body under its shoulder, whose paths
     stop at once, lost a few millimetres of its back (random 1-24 and 301-316: objects
     under 99 % coverage 16 -> 10 of 129)."""
+    occluded_width_factor: float = 0.5
+    """The thickness behind a part (the depth prior "as deep as wide") counts this
+    share of the width its sweeps found hidden beside it, across the view, on top of
+    its seen width: a part whose outline an occluder cuts may be wider, and so deeper,
+    behind it (a bottle seen by its shoulder above a box in front). Random layouts
+    1-24, 301-316, 341-372, 373-404 (with the sweeps past occluder edges): objects
+    under 99 % coverage 31 / 27 / 24 at 0 / 0.25 / 0.5, seen-free over true volume
+    0.274 / 0.234 / 0.264 / 0.213 at 0 and 0.292 / 0.232 / 0.261 / 0.228 at 0.5;
+    chosen on those diagnostic seeds."""
+    sweep_past_occluder_edges: bool = True
+    """A part's own pixel mask for its sweeps leaves out the pixels that show a
+    surface nearer than the part (`FreeSpace.part_mask`): the mask is closed over the
+    sparse pixels and reached over an occluder's edge, where a sweep then counted the
+    occluder's pixels as the part's own and stopped (random layouts 1-24, 301-316,
+    341-372, 373-404: objects under 99 % coverage 35 -> 31 of 328, under 99 % within
+    1 cm 12 -> 8; a cylinder seen only by part of its top beside a box in front, 0.71
+    -> 1.00 covered)."""
     corner_sweep: bool = True
     """Occluded-space sweeps take a second, perpendicular step from where the first
     stopped (across then along the view, and along the view then across), so a part
@@ -231,6 +253,7 @@ class SegmentConfig:
             occluded_extent_factor=self.occluded_extent_factor,
             corner_sweep=self.corner_sweep,
             back_from_sources=self.back_from_sources,
+            occluded_width_factor=self.occluded_width_factor,
         )
 
 
@@ -292,7 +315,9 @@ def part_hull(
             free=free,
             owner_id=obj.object,
             own_part=(
-                None if free is None else pixel_mask(pix, camera.width, camera.height)
+                None
+                if free is None
+                else free.part_mask(pix, z if config.sweep_past_occluder_edges else None)
             ),
         )
     else:

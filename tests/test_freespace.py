@@ -218,3 +218,21 @@ def test_a_sweep_stops_at_the_image_border():
         u_r = F * (-end_r[0, 1]) / end_r[0, 0] + (W - 1) / 2  # world -y = optical x
         assert W - 2 <= u_r < W  # up to the last column, not beyond
         assert np.allclose(end_l, left)  # inward the hidden space goes on
+
+
+def test_a_part_mask_leaves_out_the_occluder_it_was_closed_over():
+    """The closed mask of a part at 2 m reaches 2 px over the edge of an occluder at
+    1 m: those pixels show the occluder, not the part, and are not the part's own;
+    the part's own pixels and the holes beside it stay in the mask."""
+    depth = np.full((H, W), 2.0)
+    depth[:, 83:] = 1.0  # an occluder from column 83 on
+    depth[:, 70:72] = 0.0  # two columns without depth inside the part
+    fs = _space(depth)
+    uu, vv = np.meshgrid(np.arange(60, 84, 2), np.arange(40, 80, 2))
+    pix = (vv * W + uu).ravel()  # sparse, as downsampled points are
+    closed = pixel_mask(pix, W, H).reshape(H, W)
+    own = fs.part_mask(pix, np.full(len(pix), 2.0)).reshape(H, W)
+    assert closed[50, 83] and closed[50, 84]  # closed over the occluder's edge
+    assert not own[:, 83:].any()
+    assert np.array_equal(own[:, :83], closed[:, :83])  # holes at 70-71 kept
+    assert np.array_equal(fs.part_mask(pix).reshape(H, W), closed)  # depth_m=None

@@ -159,7 +159,27 @@ def bottle_under_its_shoulder(tmp_path_factory):
 def test_the_body_under_a_seen_shoulder_keeps_its_back(bottle_under_its_shoulder):
     """From the hull vertices alone the hull's back ran straight from the body's foot
     to the clipped shoulder and missed the body's back by 2-7 mm (98.1 % covered); the
-    body's own silhouette points, extruded too, reach the whole thickness."""
+    body's own silhouette points, extruded too, reach the whole thickness. (With the
+    sweeps past occluder edges the bottle is 99.1 % covered even without the sources:
+    the check pins the sources on the part masks they were measured with.)"""
     f = bottle_under_its_shoulder
     assert _l_coverage(f, "bottle_0") >= 0.995
-    assert _l_coverage(f, "bottle_0", back_from_sources=False) < 0.985
+    old_masks = {"sweep_past_occluder_edges": False}
+    assert _l_coverage(f, "bottle_0", back_from_sources=False, **old_masks) < 0.985
+
+
+@pytest.fixture(scope="module")
+def cylinder_behind_a_box(tmp_path_factory):
+    """Random layout 397: a tall box in front hides a cylinder's whole front and part
+    of its top; the camera sees only the rest of the top."""
+    return _frame(tmp_path_factory, "random", 397)
+
+
+def test_a_top_seen_beside_an_occluder_sweeps_into_its_shadow(cylinder_behind_a_box):
+    """The part's pixel mask, closed over its sparse pixels, reached over the box's
+    edge: the sweeps toward the camera stayed on 'own' pixels past their neutral steps
+    and stopped, and the hull was the seen part of the top dropped to the table (71 %
+    of the cylinder covered). Without those pixels the sweeps go on behind the box."""
+    f = cylinder_behind_a_box
+    assert _l_coverage(f, "cylinder_1") >= 0.99
+    assert _l_coverage(f, "cylinder_1", sweep_past_occluder_edges=False) < 0.9

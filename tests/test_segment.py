@@ -37,12 +37,16 @@ def _parts(dec, obj):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_part_counts(scene, seed):
+    """The line-of-sight parts. `thin_split` is off: it cuts a part further where its
+    hull holds seen-free space, and the bottle's body, whose foot is hidden behind
+    the mug, is completed into the mug's shadow and then cut in three
+    (tests/test_thin_split.py covers those cuts)."""
     dec = decompose_objects_labeled(
         scene.objects,
         scene.camera,
         scene.depth_m,
         scene.support_plane,
-        CFG,
+        dataclasses.replace(CFG, thin_split=False),
         np.random.default_rng(seed),
     )
     assert _parts(dec, 0) == 1  # box: one piece
