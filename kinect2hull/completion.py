@@ -50,6 +50,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .errors import ConfigError
+from .flat_top import seen_flat_top
 from .freespace import FreeSpace
 
 COMPLETION_METHODS = ("extrude", "plane", "none")
@@ -72,6 +73,7 @@ class CompletionParams:
     corner_sweep: bool = True
     back_from_sources: bool = True
     occluded_width_factor: float = 0.5
+    flat_top_base_probe_m: float = 0.02
     upright_tol_m: float = 0.005
     max_source_points: int = 200
 
@@ -280,26 +282,6 @@ def _slice_thickness(
     return max(whole, float(np.median(per_slab))) if per_slab else whole
 
 
-def _top_seen_through(
-    top: np.ndarray,
-    view: np.ndarray,
-    across: np.ndarray,
-    width: float,
-    g: float,
-    step: float,
-    free: FreeSpace,
-) -> bool:
-    """Whether a part's top outlines its whole footprint: the top is as wide as the
-    part and the camera sees the background just behind its far edge (a wide box
-    seen face-on, whose top is shallower than it is wide). Then the part is an
-    upright prism as far as the camera can tell, and dropping the top covers it."""
-    if float(np.ptp(top @ across)) + 2.0 * g < 0.8 * width:
-        return False  # a narrower top (bottle cap, neck): the body may be wider below
-    far = top[top @ view >= float((top @ view).max()) - 2.0 * step]
-    probe = far + (4.0 * step + 0.01) * view
-    return bool(np.mean(free.free(probe)) >= 0.6)
-
-
 def _corner_sweep(
     a: np.ndarray,
     ends: np.ndarray,
@@ -334,28 +316,6 @@ def _corner_sweep(
     return e2[np.any(e2 != a2, axis=1)]
 
 
-def _top_outlines_footprint(
-    pts: np.ndarray,
-    top: np.ndarray,
-    view: np.ndarray,
-    across: np.ndarray,
-    tol_m: float,
-    min_inside: float = 0.97,
-) -> bool:
-    """Whether the horizontal outline of a part's top points (`top`, a mask) holds the
-    horizontal projection of (nearly) all its visible points, within `tol_m`: the test
-    behind the flat-top rule (an upright prism's top outlines its footprint). A leaning
-    bottle or can has a flat, deep top too, but the side it shows lower down lies
-    outside that outline, and so does its hidden back."""
-    q = np.stack([pts @ across, pts @ view], axis=1)
-    try:
-        eq = ConvexHull(q[top]).equations  # (k, 3): n . x + d <= 0 inside
-    except (QhullError, ValueError):
-        return False
-    out = (q @ eq[:, :2].T + eq[:, 2]).max(axis=1) > tol_m
-    return bool(np.mean(~out) >= min_inside)
-
-
 def complete_carved(
     points: np.ndarray,
     eye: np.ndarray,
@@ -385,11 +345,9 @@ def complete_carved(
        `back_from_sources`, the visible sources too; depth ~ width minus what is seen,
        per horizontal slab: `_slice_thickness`, plus `occluded_width_factor` times the
        width the sweeps of step 1 added across the view; only `min_thickness_m` when
-       the top outlines the footprint of a part that reaches the support: a top as deep
-       as wide, or as wide as the part with the background seen behind its far edge,
-       and holding the part's visible points in its outline
-       (`_top_outlines_footprint`), each point along its own viewing ray made
-       horizontal, clipped beyond `min_thickness_m`;
+       the top outlines the footprint of a part that reaches the support (the rule
+       in `flat_top.py`), each point along its own viewing ray made horizontal,
+       clipped beyond `min_thickness_m`;
     3. silhouette growth by `silhouette_px` pixels across and up (inside the
        min-filtered band, so never into seen-free space);
     4. straight down to `ground_below_m` below the support plane, clipped: a part
@@ -438,18 +396,9 @@ def complete_carved(
         ends = free.clip(low, low - (lh + p.ground_below_m)[:, None] * up, step)
         reached = (ends @ up + plane[3]) <= p.ground_contact_m
         stands = bool(np.mean(reached) >= 0.5)
-        top = h >= h.max() - p.flat_top_slab_m
-        top_depth = float(np.ptp(pts[top] @ view))
-        flat_top = top_depth >= p.flat_top_fraction * width
-        if not flat_top and np.count_nonzero(top) >= 8:
-            seen_w = float(np.ptp(pts @ across)) + 2.0 * g  # without the sweeps
-            flat_top = _top_seen_through(pts[top], view, across, seen_w, g, step, free)
-        if (
-            flat_top
-            and stands
-            and not _top_outlines_footprint(pts, top, view, across, g + p.upright_tol_m)
-        ):
-            flat_top = False  # a leaning part: its body reaches beyond its top
+        flat_top = seen_flat_top(
+            pts, h, up, view, across, width, g, step, stands, free, owner_id, p
+        )
         if flat_top and stands:
             t = p.min_thickness_m
     # each point goes back along its own viewing ray made horizontal: a silhouette

@@ -193,6 +193,17 @@ class FreeSpace:
         mask[idx[(d > 0) & (d < z0 - band)]] = False
         return mask
 
+    def hidden_by_other(self, points_world: np.ndarray, owner_id: int) -> np.ndarray:
+        """(n,) bool: points behind a surface (unfiltered depth nearer by more than the
+        band) that is not object `owner_id`'s (its `owner` pixels)."""
+        x = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        if self.raw is None or self.owner is None or len(x) == 0:
+            return np.zeros(len(x), dtype=bool)
+        z, ok, flat, band = self._project(x)
+        dr = self.raw.reshape(-1).take(flat).astype(np.float64)
+        other = self.owner.reshape(-1).take(flat) != owner_id + 1
+        return ok & (dr > 0) & (dr < z - band) & other
+
     def free(self, points_world: np.ndarray) -> np.ndarray:
         """(n,) bool: world points the camera saw to be empty (beyond the band)."""
         return self.blocked(points_world, None)

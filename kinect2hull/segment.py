@@ -157,6 +157,15 @@ class SegmentConfig:
     under 99 % coverage 31 / 27 / 24 at 0 / 0.25 / 0.5, seen-free over true volume
     0.274 / 0.234 / 0.264 / 0.213 at 0 and 0.292 / 0.232 / 0.261 / 0.228 at 0.5;
     chosen on those diagnostic seeds."""
+    flat_top_base_probe_m: float = 0.02
+    """The flat-top rule (only `min_thickness_m` behind a part whose top outlines its
+    footprint) does not apply when the space this far below the part's lowest
+    visible points is mostly hidden behind another object: the camera then sees only
+    the part's upper end above an occluder, and the part may be wider below (0
+    disables). Random layouts (as `occluded_width_factor`): a bottle seen by its
+    shoulder above a box, 0.65 -> 0.86 covered; a standing pair 0.91 -> 0.94; no
+    object lower; seen-free over true volume 0.292 / 0.232 / 0.261 / 0.228 ->
+    0.293 / 0.241 / 0.260 / 0.229. The 2 cm is a round figure, not tuned."""
     sweep_past_occluder_edges: bool = True
     """A part's own pixel mask for its sweeps leaves out the pixels that show a
     surface nearer than the part (`FreeSpace.part_mask`): the mask is closed over the
@@ -254,6 +263,7 @@ class SegmentConfig:
             corner_sweep=self.corner_sweep,
             back_from_sources=self.back_from_sources,
             occluded_width_factor=self.occluded_width_factor,
+            flat_top_base_probe_m=self.flat_top_base_probe_m,
         )
 
 

@@ -172,11 +172,11 @@ def test_flat_top_rule_needs_an_upright_part(tilt, upright):
     """The flat-top rule (thickness only `min_thickness_m`) holds for prisms whose top
     outlines the footprint; a leaning can shows an equally flat top, but its lower
     side lies outside that outline (by 15 cm * sin 20 deg = 5 cm at the foot)."""
-    from kinect2hull.completion import _top_outlines_footprint
+    from kinect2hull.flat_top import top_outlines_footprint
 
     pts = _visible_cylinder(tilt)
     up = np.array([0.0, 0.0, 1.0])
     h = pts @ up
     top = h >= h.max() - 0.01
     view, across = np.array([0.0, 1.0, 0.0]), np.array([-1.0, 0.0, 0.0])
-    assert _top_outlines_footprint(pts, top, view, across, 0.008) is upright
+    assert top_outlines_footprint(pts, top, view, across, 0.008) is upright

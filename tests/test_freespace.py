@@ -236,3 +236,18 @@ def test_a_part_mask_leaves_out_the_occluder_it_was_closed_over():
     assert not own[:, 83:].any()
     assert np.array_equal(own[:, :83], closed[:, :83])  # holes at 70-71 kept
     assert np.array_equal(fs.part_mask(pix).reshape(H, W), closed)  # depth_m=None
+
+
+def test_hidden_by_other_needs_a_nearer_surface_of_another_object():
+    depth = np.full((H, W), 2.0)
+    depth[:, 80:] = 1.0  # object 1 (owner 2) in front on the right
+    owner = np.zeros((H, W), np.int32)
+    owner[:, 80:] = 2
+    owner[:, 40:60] = 1  # object 0 on the left, at 2 m
+    fs = _space(depth, owner)
+    pts = np.array([_at(100, 60, 1.5), _at(100, 60, 0.9), _at(50, 60, 2.5),
+                    _at(20, 60, 2.5)])  # fmt: skip
+    # behind object 1: hidden by another; in front of it: not hidden; behind object
+    # 0's own surface: its own, not another's; behind the background: another's
+    assert fs.hidden_by_other(pts, 0).tolist() == [True, False, False, True]
+    assert fs.hidden_by_other(pts, 1).tolist() == [False, False, True, True]

@@ -183,3 +183,20 @@ def test_a_top_seen_beside_an_occluder_sweeps_into_its_shadow(cylinder_behind_a_
     f = cylinder_behind_a_box
     assert _l_coverage(f, "cylinder_1") >= 0.99
     assert _l_coverage(f, "cylinder_1", sweep_past_occluder_edges=False) < 0.9
+
+
+@pytest.fixture(scope="module")
+def bottle_above_a_box(tmp_path_factory):
+    """Random layout 394: a box in front hides a bottle's body; the camera sees its
+    shoulder and neck above the box."""
+    return _frame(tmp_path_factory, "random", 394)
+
+
+def test_a_top_seen_above_an_occluder_does_not_outline_the_body(bottle_above_a_box):
+    """The seen shoulder's top outlines the seen shoulder, and the flat-top rule added
+    only the minimum thickness behind it: the body's back, wider than the shoulder,
+    was 65 % covered. Below the lowest seen points lies the box's shadow, so the rule
+    does not apply and the depth prior extrudes the part."""
+    f = bottle_above_a_box
+    assert _l_coverage(f, "bottle_1") >= 0.85
+    assert _l_coverage(f, "bottle_1", flat_top_base_probe_m=0.0) < 0.7
