@@ -113,7 +113,7 @@ class FilterConfig:
     """Organised clouds: a cluster under 3 x cluster_min_points that touches another in
     3-D (within the cluster tolerance) joins it (`clustering.attach_small_clusters`),
     on the grid (nodes x stride^2 pixels) and again on the written objects (points,
-    after the voxel grid: `filters._attach_small_objects`)."""
+    after the voxel grid: `filter_organised._attach_small_objects`)."""
     max_objects: int = 0
     """Keep at most this many objects, largest first (0: all)."""
 

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .plane_ransac import fit_plane_ransac
 from .plane_search import (
     horizontal_candidates,
     inlier_band_m,
@@ -404,8 +405,6 @@ def detect_planes(
             add(n, d, patch, patch, kind, len(patch), dict(meta, claim="band"))
     # other planes: walls and large structures, by RANSAC on what is left
     if find_structures:
-        from .filters import fit_plane_ransac
-
         pool = ~claimed
         misses = 0  # RANSAC planes in a row without a large patch
         while len(planes) < params.max_planes and misses < RANSAC_MAX_MISSES:

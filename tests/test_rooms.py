@@ -176,7 +176,7 @@ def test_small_far_object_touching_another_joins_it_after_the_voxel_grid():
     from types import SimpleNamespace
 
     from kinect2hull.clustering import cluster_tolerance_m
-    from kinect2hull.filters import _attach_small_objects
+    from kinect2hull.filter_organised import _attach_small_objects
 
     cam = SimpleNamespace(center_world=np.zeros(3), camera2world=np.eye(4), fx=525.0)
     cfg = FilterConfig()

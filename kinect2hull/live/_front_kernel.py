@@ -1,8 +1,8 @@
 """Compiled front end of stage 1 (numba, `cache=True`): raw depth to metres, the
 range clip and the flying-pixel test in one pass over the image.
 
-It computes exactly what `ingest.depth_to_m`, `filters.range_mask` and
-`filters.flying_pixel_mask` compute (same formulas, same float32/float64 rounding
+It computes exactly what `ingest.depth_to_m`, `depth_masks.range_mask` and
+`depth_masks.flying_pixel_mask` compute (same formulas, same float32/float64 rounding
 steps, the same local-range pre-test), without the ~40 whole-array temporaries of the
 numpy version, which took 8-14 ms per VGA frame on this machine (bench/live.py
 profile) against ~1-2 ms here. `front_mask` is cross-checked pixel for pixel against
@@ -39,7 +39,7 @@ def _depth(raw, inv_scale, trunc, zlo, zhi):
 
 @njit(cache=True)
 def _flying(zr, zmax, zmin, radius, k_sigma, q_k, slope_k):
-    """good: valid and not flagged, the tests of `filters.flying_pixel_mask`."""
+    """good: valid and not flagged, the tests of `depth_masks.flying_pixel_mask`."""
     h, w = zr.shape
     good = zr > 0
     f32 = np.float32

@@ -1,6 +1,6 @@
 """A support plane tracked over frames instead of re-estimated on every frame.
 
-The plane is fitted by `filters.fit_plane_ransac` (same threshold, tilt and minimum
+The plane is fitted by `plane_ransac.fit_plane_ransac` (same threshold, tilt and minimum
 inlier rules as the batch filter) on the first frame and kept while its inlier count
 on the current frame stays above `refit_fraction` of the count it had when fitted;
 below that (the table was moved, the camera moved, or most of it is hidden) it is
