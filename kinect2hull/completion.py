@@ -69,7 +69,7 @@ class CompletionParams:
     silhouette_px: float
     flat_top_slab_m: float = 0.01
     flat_top_fraction: float = 0.6
-    occluded_extent_factor: float = 1.75
+    occluded_extent_factor: float = 1.5
     corner_sweep: bool = True
     back_from_sources: bool = True
     occluded_width_factor: float = 0.5

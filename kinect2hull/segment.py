@@ -134,16 +134,14 @@ class SegmentConfig:
     space and grows into occluded (unknown) space (`completion.complete_carved`);
     False restores the fixed rules (extrusion, drop when the lowest point is within
     `ground_contact_m` of the support)."""
-    occluded_extent_factor: float = 1.75
+    occluded_extent_factor: float = 1.5
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner). 2.0
-    until the sweeps went past occluder edges (`sweep_past_occluder_edges`). With
-    them and the rules after it (`occluded_width_factor`, `flat_top_base_probe_m`),
-    on the random layouts 1-24, 301-316, 341-372, 373-404 (328 objects): under 99 %
-    coverage 24 / 23 / 23 at 1.5 / 1.75 / 2.0, seen-free over true volume 0.293 /
-    0.241 / 0.260 / 0.229 at 1.5, 0.304 / 0.260 / 0.285 / 0.248 at 1.75, 0.311 /
-    0.279 / 0.314 / 0.268 at 2.0; at 1.5 the named touching boxes fall to 98.8 %
-    covered. Chosen on those seeds and the named layouts."""
+    until the sweeps went past occluder edges (`sweep_past_occluder_edges`); with
+    them, 1.5 keeps the coverage (objects under 99 % on the random layouts 1-24,
+    301-316, 341-372, 373-404: 31 at 1.5 and 2.0, 44 at 1.0) with less seen-free
+    volume (seen-free over true volume 0.274 / 0.234 / 0.264 / 0.213 against 0.294 /
+    0.262 / 0.303 / 0.243 at 2.0); chosen on those diagnostic seeds."""
     back_from_sources: bool = True
     """The carved extrusion away from the camera starts from the visible source points
     as well as from the hull vertices (`completion.complete_carved` step 2): per-point
@@ -151,24 +149,23 @@ class SegmentConfig:
     stop at once, lost a few millimetres of its back (random 1-24 and 301-316: objects
     under 99 % coverage 16 -> 10 of 129)."""
     occluded_width_factor: float = 0.5
-    """The thickness behind a part (the depth prior "as deep as wide") counts this share
-    of the width its sweeps found hidden beside it, across the view, on top of its
-    seen width: a part whose outline an occluder cuts may be wider, and so deeper,
-    behind it (a bottle half hidden behind a box beside it). Random layouts 1-24,
-    301-316, 341-372, 373-404 (with the sweeps past occluder edges and
-    `occluded_extent_factor` 1.5): objects under 99 % coverage 31 / 27 / 24 at 0 /
-    0.25 / 0.5, seen-free over true volume 0.274 / 0.234 / 0.264 / 0.213 at 0 and
-    0.292 / 0.232 / 0.261 / 0.228 at 0.5; chosen on those diagnostic seeds."""
+    """The thickness behind a part (the depth prior "as deep as wide") counts this
+    share of the width its sweeps found hidden beside it, across the view, on top of
+    its seen width: a part whose outline an occluder cuts may be wider, and so deeper,
+    behind it (a bottle seen by its shoulder above a box in front). Random layouts
+    1-24, 301-316, 341-372, 373-404 (with the sweeps past occluder edges): objects
+    under 99 % coverage 31 / 27 / 24 at 0 / 0.25 / 0.5, seen-free over true volume
+    0.274 / 0.234 / 0.264 / 0.213 at 0 and 0.292 / 0.232 / 0.261 / 0.228 at 0.5;
+    chosen on those diagnostic seeds."""
     flat_top_base_probe_m: float = 0.02
     """The flat-top rule (only `min_thickness_m` behind a part whose top outlines its
-    footprint) does not apply when the space this far below the part's lowest visible
-    points is mostly hidden behind another object: the camera then sees only the
-    part's upper end above an occluder, and the part may be wider below (0 disables).
-    Random layouts (measured as for `occluded_width_factor`): a bottle seen by its
-    shoulder above a box, 0.65 -> 0.86 covered (0.91 -> 0.965 at the reach 1.75); a
-    standing pair 0.91 -> 0.94; no object lower; seen-free over true volume 0.292 /
-    0.232 / 0.261 / 0.228 -> 0.293 / 0.241 / 0.260 / 0.229. The 2 cm is a round
-    figure, not tuned."""
+    footprint) does not apply when the space this far below the part's lowest
+    visible points is mostly hidden behind another object: the camera then sees only
+    the part's upper end above an occluder, and the part may be wider below (0
+    disables). Random layouts (as `occluded_width_factor`): a bottle seen by its
+    shoulder above a box, 0.65 -> 0.86 covered; a standing pair 0.91 -> 0.94; no
+    object lower; seen-free over true volume 0.292 / 0.232 / 0.261 / 0.228 ->
+    0.293 / 0.241 / 0.260 / 0.229. The 2 cm is a round figure, not tuned."""
     sweep_past_occluder_edges: bool = True
     """A part's own pixel mask for its sweeps leaves out the pixels that show a
     surface nearer than the part (`FreeSpace.part_mask`): the mask is closed over the

@@ -195,9 +195,8 @@ def bottle_above_a_box(tmp_path_factory):
 def test_a_top_seen_above_an_occluder_does_not_outline_the_body(bottle_above_a_box):
     """The seen shoulder's top outlines the seen shoulder, and the flat-top rule added
     only the minimum thickness behind it: the body's back, wider than the shoulder,
-    was 91 % covered (65 % with the sweeps' reach at 1.5 times the visible extent).
-    Below the lowest seen points lies the box's shadow, so the rule does not apply and
-    the depth prior extrudes the part (96.5 %)."""
+    was 65 % covered. Below the lowest seen points lies the box's shadow, so the rule
+    does not apply and the depth prior extrudes the part."""
     f = bottle_above_a_box
-    assert _l_coverage(f, "bottle_1") >= 0.95
-    assert _l_coverage(f, "bottle_1", flat_top_base_probe_m=0.0) < 0.93
+    assert _l_coverage(f, "bottle_1") >= 0.85
+    assert _l_coverage(f, "bottle_1", flat_top_base_probe_m=0.0) < 0.7
