@@ -137,11 +137,16 @@ class SegmentConfig:
     occluded_extent_factor: float = 1.5
     """How far a part may be completed into occluded space across or toward the view,
     in multiples of its visible extent (the free space usually stops it sooner). 2.0
-    until the sweeps went past occluder edges (`sweep_past_occluder_edges`); with
-    them, 1.5 keeps the coverage (objects under 99 % on the random layouts 1-24,
-    301-316, 341-372, 373-404: 31 at 1.5 and 2.0, 44 at 1.0) with less seen-free
-    volume (seen-free over true volume 0.274 / 0.234 / 0.264 / 0.213 against 0.294 /
-    0.262 / 0.303 / 0.243 at 2.0); chosen on those diagnostic seeds."""
+    until the sweeps went past occluder edges (`sweep_past_occluder_edges`). With
+    them and the rules after it (`occluded_width_factor`, `flat_top_base_probe_m`),
+    on the random layouts 1-24, 301-316, 341-372, 373-404 (328 objects): under 99 %
+    coverage 24 / 23 / 23 at 1.5 / 1.75 / 2.0, seen-free over true volume 0.293 /
+    0.241 / 0.260 / 0.229 at 1.5, 0.304 / 0.260 / 0.285 / 0.248 at 1.75, 0.311 /
+    0.279 / 0.314 / 0.268 at 2.0. At 1.75 the named touching boxes are covered (98.8 %
+    at 1.5), but on the real frames the hulls grow into every occluded gap of the
+    clutter: TUM desk hull volume 0.36 -> 0.50 m^3, TUM ...166 0.38 -> 0.52 m^3, and
+    TUM ...165 over 5 % seen-free (bench/real_frames.py). Chosen on those seeds, the
+    named layouts and the real frames."""
     back_from_sources: bool = True
     """The carved extrusion away from the camera starts from the visible source points
     as well as from the hull vertices (`completion.complete_carved` step 2): per-point
