@@ -381,8 +381,8 @@ def complete_carved(
             e = _hull_vertices(np.vstack([hull_v, swept]))
     width = float(np.ptp(e @ across)) + 2.0 * g
     # the depth prior of what is seen, plus a share of the width the sweeps found
-    # hidden beside it: a part whose outline an occluder cuts may be wider behind it
-    # (a bottle seen only by its shoulder above a box: its body is wider, and deeper)
+    # hidden beside it: a part whose outline an occluder cuts may be wider behind it,
+    # and so deeper (a bottle half hidden behind a box beside it)
     hidden_w = max(width - (float(np.ptp(pts @ across)) + 2.0 * g), 0.0)
     t0 = _slice_thickness(pts, up, view, across, g, p)
     t0 += p.occluded_width_factor * p.depth_factor * hidden_w
