@@ -157,7 +157,7 @@ class SegmentConfig:
     """The thickness behind a part (the depth prior "as deep as wide") counts this
     share of the width its sweeps found hidden beside it, across the view, on top of
     its seen width: a part whose outline an occluder cuts may be wider, and so deeper,
-    behind it (a bottle seen by its shoulder above a box in front). Random layouts
+    behind it (a bottle half hidden behind a box beside it). Random layouts
     1-24, 301-316, 341-372, 373-404 (with the sweeps past occluder edges): objects
     under 99 % coverage 31 / 27 / 24 at 0 / 0.25 / 0.5, seen-free over true volume
     0.274 / 0.234 / 0.264 / 0.213 at 0 and 0.292 / 0.232 / 0.261 / 0.228 at 0.5;
