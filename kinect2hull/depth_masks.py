@@ -7,10 +7,15 @@ looked at. `live._front_kernel` compiles the same tests for the live loop.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .constants import KINECT_V1_BASELINE_M, KINECT_V1_DISPARITY_SUBPIXEL
 from .noise import axial_sigma_m
+
+if TYPE_CHECKING:
+    from .config import FilterConfig
 
 
 def range_mask(depth_m: np.ndarray, min_m: float, max_m: float) -> np.ndarray:
@@ -100,3 +105,19 @@ def flying_pixel_mask(
         kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
         flagged = cv2.dilate(flagged.astype(np.uint8), kernel).astype(bool) & valid
     return flagged
+
+
+def configured_flying_mask(
+    depth_m: np.ndarray, good: np.ndarray, fx_px: float, cfg: FilterConfig
+) -> np.ndarray:
+    """`flying_pixel_mask` of the depth where `good` (0 elsewhere), with the
+    flying-pixel fields of `cfg`: the one mapping the frame filter and the live
+    loop share."""
+    return flying_pixel_mask(
+        np.where(good, depth_m, 0.0),
+        fx_px,
+        k_sigma=cfg.flying_k_sigma,
+        radius_px=cfg.flying_radius_px,
+        max_slope_deg=cfg.flying_max_slope_deg,
+        dilate_px=cfg.flying_dilate_px,
+    )

@@ -20,7 +20,7 @@ from .clustering import (
     organised_statistical_keep,
 )
 from .config import FilterConfig
-from .depth_masks import flying_pixel_mask, range_mask
+from .depth_masks import configured_flying_mask, range_mask
 from .errors import DataError, NoObjectsError
 from .filter_result import FilterResult, _count_plane_claims, _no_objects, _result
 from .ingest import Cloud
@@ -60,14 +60,7 @@ def _filter_organised(
     good = range_mask(z, cfg.min_depth_m, cfg.max_depth_m)
     removed["range"] = int(np.count_nonzero(z > 0) - np.count_nonzero(good))
     if cfg.flying_pixels:
-        fly = flying_pixel_mask(
-            np.where(good, z, 0.0),
-            cam.fx,
-            k_sigma=cfg.flying_k_sigma,
-            radius_px=cfg.flying_radius_px,
-            max_slope_deg=cfg.flying_max_slope_deg,
-            dilate_px=cfg.flying_dilate_px,
-        )
+        fly = configured_flying_mask(z, good, cam.fx, cfg)
         removed["flying_pixels"] = int(np.count_nonzero(fly))
         good &= ~fly
     good = good.reshape(-1)

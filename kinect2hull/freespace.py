@@ -122,8 +122,11 @@ class FreeSpace:
         v = np.rint(cam.fy * xc[:, 1] / zs + cam.cy)
         ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
         flat = (np.where(ok, v, 0.0) * w + np.where(ok, u, 0.0)).astype(np.int64)
-        band = self.tol_m + self.tol_sigma * kinect_sigma_z_m(z)  # wcseg's band
-        return z, ok, flat, band
+        return z, ok, flat, self.band(z)
+
+    def band(self, z: np.ndarray) -> np.ndarray:
+        """The noise band at depths `z` (wcseg's): `tol_m + tol_sigma * sigma_z(z)`."""
+        return self.tol_m + self.tol_sigma * kinect_sigma_z_m(z)
 
     def blocked(
         self,
@@ -187,7 +190,7 @@ class FreeSpace:
         if self.raw is None or depth_m is None or len(depth_m) == 0:
             return mask
         z0 = float(np.min(depth_m))
-        band = self.tol_m + self.tol_sigma * float(kinect_sigma_z_m(np.array([z0]))[0])
+        band = float(self.band(np.array([z0]))[0])
         idx = np.flatnonzero(mask)
         d = self.raw.reshape(-1).take(idx)
         mask[idx[(d > 0) & (d < z0 - band)]] = False

@@ -120,7 +120,8 @@ def prepare(
     frame, robot, state: PrepareState, cfg: LiveConfig
 ) -> tuple[Prepared, PrepareState]:
     """Stage 1 on one Frame (see the module doc). `robot`: RobotInView or None."""
-    from ..filters import filter_cloud, flying_pixel_mask, range_mask
+    from ..depth_masks import configured_flying_mask, range_mask
+    from ..filters import filter_cloud
     from ..ingest import Cloud, depth_to_m, world_rays
     from .selffilter import robot_mask as robot_mask_of
 
@@ -138,14 +139,7 @@ def prepare(
         z = depth_to_m(frame.depth_raw, cam)
         good = range_mask(z, fcfg.min_depth_m, fcfg.max_depth_m)
     if fcfg.flying_pixels and not (cfg.compiled_front and fcfg.flying_dilate_px == 0):
-        good &= ~flying_pixel_mask(
-            np.where(good, z, 0.0),
-            cam.fx,
-            k_sigma=fcfg.flying_k_sigma,
-            radius_px=fcfg.flying_radius_px,
-            max_slope_deg=fcfg.flying_max_slope_deg,
-            dilate_px=fcfg.flying_dilate_px,
-        )
+        good &= ~configured_flying_mask(z, good, cam.fx, fcfg)
     t1 = time.perf_counter()
     tm["ingest_ms"] = 1e3 * (t1 - t0)
     robot_mask = None
