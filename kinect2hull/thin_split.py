@@ -86,6 +86,9 @@ class ThinSplitParams:
     (5) keeps most of it (331: 0.994) but gives up the gain (PCL 0.054)."""
     small_free_volume_m3: float = 2e-5
     """...and above this seen-free volume (0.02 l, a 2.7 cm cube)."""
+    small_cut_cost: float = 2.0
+    """Trim cost (`thin_trim.TrimParams.cost`) of the sides of a small piece's hull
+    cut."""
     small_cut_min_points: int = 30
     """Visible points each side of a small piece's hull cut keeps (not
     `hull_cut_min_points`): with 8, random tabletop 24's bottle lost hidden surface
@@ -377,11 +380,15 @@ def _split_once(
             pc = dataclasses.replace(p, min_points=p.hull_cut_min_points)
         cut = best_cut(pts, h.vertices, x[f], up, view, pc, rng)
         if cut is None or cut[2] > (1.0 - p.min_predicted_gain) * len(x[f]):
-            return _hull_cut(sel, idx, h, x, f, pts, None, space, rng, p, parent_free)
+            return _hull_cut(
+                sel, idx, h, x, f, pts, None, space, rng, p, parent_free, small
+            )
         if hull_only:
             # a side of a parent hull holds that hull's completion: completing a part
             # of its points again would give up the hidden volume it holds
-            return _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free)
+            return _hull_cut(
+                sel, idx, h, x, f, pts, cut, space, rng, p, parent_free, small
+            )
         side = pts @ cut[0] <= cut[1]
         parts = [side, ~side]
     bar = (1.0 - p.min_gain) * parent_free
@@ -422,12 +429,15 @@ def _free_volume(kids) -> float:
     return sum(kd[2] * kd[1].volume_m3 for kd in kids)
 
 
-def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free):
+def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free, small=False):
     """`thin_trim.hull_cut_children` when `hull_cut` is on, else None."""
     if not p.hull_cut:
         return None
-    from .thin_trim import hull_cut_children
+    from .thin_trim import TrimParams, hull_cut_children
 
     bar = (1.0 - p.min_gain) * parent_free
     m = p.hull_cut_min_points
-    return hull_cut_children(sel, idx, h, x, f, pts, cut, space, rng, bar, m, p.n_samples)
+    trim = TrimParams(cost=p.small_cut_cost) if small else TrimParams()
+    return hull_cut_children(
+        sel, idx, h, x, f, pts, cut, space, rng, bar, m, p.n_samples, trim
+    )

@@ -428,19 +428,22 @@ def trim_pieces(
     return out
 
 
-def hull_kids(sel, idx, side, h, x, f, pts, cut, space, rng, n_samples, max_free_m3):
+def hull_kids(
+    sel, idx, side, h, x, f, pts, cut, space, rng, n_samples, max_free_m3,
+    params: TrimParams = TrimParams(),
+):  # fmt: skip
     """The children of a plane cut as the parent hull's two sides, each trimmed
-    (`cut_hull`), their seen-free share measured afresh; None when a side cannot be
-    built or the trimmed sides keep more than `max_free_m3` seen-free (judged on the
-    parent's samples, before any hull is built)."""
+    (`cut_hull` with `params`), their seen-free share measured afresh; None when a
+    side cannot be built or the trimmed sides keep more than `max_free_m3` seen-free
+    (judged on the parent's samples, before any hull is built)."""
     from .hull_samples import free_fraction
 
     cam = space.camera
     z = (pts - cam.center_world) @ cam.camera2world[:3, 2]
     px = float(np.median(z)) / cam.fx
     sides = cut_hull(
-        h, cut[0], cut[1], pts, side, x, f, px, max_free_m3=max_free_m3,
-        eye=cam.center_world,
+        h, cut[0], cut[1], pts, side, x, f, px, params=params,
+        max_free_m3=max_free_m3, eye=cam.center_world,
     )  # fmt: skip
     if sides is None:
         return None
@@ -485,12 +488,13 @@ def lda_cut(
 
 
 def hull_cut_children(
-    sel, idx, h, x, f, pts, cut, space, rng, bar, min_points, n_samples
-):
+    sel, idx, h, x, f, pts, cut, space, rng, bar, min_points, n_samples,
+    params: TrimParams = TrimParams(),
+):  # fmt: skip
     """`thin_split` children as the parent hull's own two sides, trimmed
-    (`hull_kids`), for the plane `cut` (when given) or else the plane separating the
-    hull's seen-free samples from its hidden ones (`lda_cut`); None when neither
-    keeps at most `bar` (m^3) seen-free."""
+    (`hull_kids` with `params`), for the plane `cut` (when given) or else the plane
+    separating the hull's seen-free samples from its hidden ones (`lda_cut`); None
+    when neither keeps at most `bar` (m^3) seen-free."""
     for c in (cut, "lda"):
         if c is None:
             continue
@@ -499,7 +503,9 @@ def hull_cut_children(
             if c is None:
                 return None
         side = pts @ c[0] <= c[1]
-        kids = hull_kids(sel, idx, side, h, x, f, pts, c, space, rng, n_samples, bar)
+        kids = hull_kids(
+            sel, idx, side, h, x, f, pts, c, space, rng, n_samples, bar, params
+        )
         if kids is not None and sum(k[2] * k[1].volume_m3 for k in kids) <= bar:
             return kids
     return None
