@@ -47,11 +47,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import QhullError
 
 from .errors import ConfigError
 from .flat_top import seen_flat_top
 from .freespace import FreeSpace
+from .qhull_direct import hull_vertex_index
 
 COMPLETION_METHODS = ("extrude", "plane", "none")
 
@@ -88,7 +89,7 @@ def _hull_vertices(pts: np.ndarray) -> np.ndarray:
     if len(pts) < 16:
         return pts
     try:
-        return pts[ConvexHull(pts).vertices]
+        return pts[hull_vertex_index(pts)]
     except QhullError:
         return pts
 

@@ -16,9 +16,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import QhullError
 
 from .hullops import cross3
+from .qhull_direct import hull_equations_volume_area, hull_vertex_index
 
 if TYPE_CHECKING:
     from .thin_split import ThinSplitParams
@@ -39,12 +40,12 @@ def _halfspaces(pts: np.ndarray) -> np.ndarray | None:
     if len(pts) < 5:
         return None
     try:
-        ch = ConvexHull(pts, qhull_options="QJ")
+        eq, volume, area = hull_equations_volume_area(pts, b"QJ")
     except QhullError:
         return None
-    if not ch.volume > _FLAT_M * ch.area:
+    if not volume > _FLAT_M * area:
         return None
-    return ch.equations
+    return eq
 
 
 _FLAT_M = 1e-9
@@ -94,7 +95,7 @@ def _score_points(q: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray
     if len(q) <= k:
         return q
     try:
-        hv = q[ConvexHull(q).vertices]
+        hv = q[hull_vertex_index(q)]
     except QhullError:
         hv = q[:0]
     return np.vstack([q[np.sort(rng.choice(len(q), k, replace=False))], hv])

@@ -15,9 +15,10 @@ adding them moved the seen-free share down on 14 of 20 frames (dining mean
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import QhullError
 
 from .hullops import cross3
+from .qhull_direct import hull_equations, hull_vertex_index
 
 
 class VisiblePoints:
@@ -30,7 +31,7 @@ class VisiblePoints:
         c = vis - self.mean
         _, _, self.axes = np.linalg.svd(c[:: max(1, len(c) // 2000)], full_matrices=False)
         try:
-            self.extreme = vis[ConvexHull(vis).vertices]
+            self.extreme = vis[hull_vertex_index(vis)]
         except QhullError:
             self.extreme = vis
         self.n, self.sum, self.outer = len(vis), vis.sum(axis=0), vis.T @ vis
@@ -99,7 +100,7 @@ def silhouette_normals(pts: np.ndarray, eye: np.ndarray) -> np.ndarray:
         return np.zeros((0, 3))
     uv = np.stack([r @ e1, r @ e2], axis=1) / depth[:, None]
     try:
-        eq = ConvexHull(uv).equations  # (k, 3): a u + b v + c <= 0 inside
+        eq = hull_equations(uv)  # (k, 3): a u + b v + c <= 0 inside
     except QhullError:
         return np.zeros((0, 3))
     n = eq[:, :1] * e1 + eq[:, 1:2] * e2 + eq[:, 2:3] * f

@@ -1,0 +1,65 @@
+"""Convex hulls from Qhull without `scipy.spatial.ConvexHull`'s bookkeeping.
+
+The segment stage runs Qhull a few thousand times per frame on small point sets
+(completion, split cuts, trim candidates) and uses one thing of each hull: its vertex
+indices or its facet planes. `ConvexHull` also computes the volume and area, the
+neighbours, the bounds and a copy of the points; on those sets that is about a sixth
+of its time. These helpers make the same Qhull run (scipy's `_Qhull` with the options
+`ConvexHull` passes: mode "i", "Qt" required, the caller's options) and read only what
+the caller asks for, so the answers are `ConvexHull`'s to the bit
+(tests/test_qhull_direct.py checks them against it).
+
+`_Qhull` is private to scipy (the class `ConvexHull` is built on); it is used here the
+way `ConvexHull.__init__` and `ConvexHull._update` use it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial._qhull import _Qhull
+
+
+def _run(points: np.ndarray, options: bytes) -> _Qhull:
+    """Qhull of (n, d) points as `ConvexHull(points, qhull_options=...)` runs it,
+    triangulated ("Qt"); raises `QhullError` as it does."""
+    pts = np.ascontiguousarray(points, dtype=np.double)
+    if pts.ndim != 2:
+        raise ValueError(f"hull points: expected an (n, d) array, got shape {pts.shape}")
+    q = _Qhull(b"i", pts, options, required_options=b"Qt")
+    q.triangulate()
+    return q
+
+
+def hull_vertex_index(points: np.ndarray, options: bytes = b"") -> np.ndarray:
+    """(k,) intc indices of the hull vertices of (n, 3) `points`, increasing:
+    `ConvexHull(points).vertices` for 3-D points. Raises `QhullError` (flat, too few)."""
+    q = _run(points, options)
+    try:
+        simplices = q.get_simplex_facet_array()[0]
+    finally:
+        q.close()
+    return np.unique(simplices)
+
+
+def hull_equations(points: np.ndarray, options: bytes = b"") -> np.ndarray:
+    """(m, d + 1) outward facet planes [n, offset] (n . x + offset <= 0 inside) of the
+    hull of (n, d) `points`: `ConvexHull(points).equations`. Raises `QhullError`."""
+    q = _run(points, options)
+    try:
+        return q.get_simplex_facet_array()[2]
+    finally:
+        q.close()
+
+
+def hull_equations_volume_area(
+    points: np.ndarray, options: bytes = b""
+) -> tuple[np.ndarray, float, float]:
+    """(equations, volume, area) of the hull of (n, d) `points`, as `ConvexHull`'s
+    `equations`, `volume` and `area`. Raises `QhullError`."""
+    q = _run(points, options)
+    try:
+        eq = q.get_simplex_facet_array()[2]
+        volume, area = q.volume_area()
+    finally:
+        q.close()
+    return eq, volume, area
