@@ -23,6 +23,55 @@ nearer (`own_part`)."""
 
 
 @njit(cache=True)
+def longest_path(a, b):  # pragma: no cover - compiled
+    """The largest |b - a| over the rows of (m, 3) `a`, `b` (m >= 1): the same
+    roundings as np.linalg.norm(b - a, axis=1).max(), NaN when any row has one."""
+    longest = -1.0
+    for i in range(a.shape[0]):
+        d0 = b[i, 0] - a[i, 0]
+        d1 = b[i, 1] - a[i, 1]
+        d2 = b[i, 2] - a[i, 2]
+        r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if np.isnan(r):
+            return r
+        if r > longest:
+            longest = r
+    return longest
+
+
+@njit(cache=True)
+def clip_ends(
+    a,
+    b,
+    n,
+    rot,
+    trans,
+    intr,
+    shape,
+    depth,
+    raw,
+    near,
+    owner,
+    own,
+    owner_id,
+    tol,
+    mode,
+    neutral,
+):  # pragma: no cover - compiled
+    """(m, 3) end points a + keep * (b - a) of the clipped paths (`clip_paths`' keep,
+    the same roundings as numpy's a + keep[:, None] * (b - a))."""
+    keep = clip_paths(
+        a, b, n, rot, trans, intr, shape, depth, raw, near, owner, own, owner_id, tol,
+        mode, neutral,
+    )  # fmt: skip
+    out = np.empty_like(a)
+    for i in range(a.shape[0]):
+        for j in range(3):
+            out[i, j] = a[i, j] + keep[i] * (b[i, j] - a[i, j])
+    return out
+
+
+@njit(cache=True)
 def clip_paths(
     a,
     b,

@@ -241,41 +241,60 @@ class FreeSpace:
         (`_clip_kernel`, each path walked to its first blocked sample);
         `clip_reference` is the same in numpy.
         """
-        from . import _clip_kernel as ck
-
-        a, b, n = _paths(starts, ends, step_m, max_steps)
+        ck = _kernel()
+        a = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 3)
+        b = np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 3)
         if len(a) == 0:
             return b.copy()
+        # `_paths`' sample count, the longest path measured in the kernel
+        length = ck.longest_path(a, b)
+        n = int(np.clip(np.ceil(length / max(step_m, 1e-6)), 1, max_steps))
         plain = owner_id is None or self.raw is None or self.owner is None
         mode = ck.MODE_FREE if plain else (
             ck.MODE_SWEEP if own_part is not None else ck.MODE_OWNER)  # fmt: skip
-        cam = self.camera
-        c2w = np.asarray(cam.camera2world, np.float64)
-
-        def flat(x, dtype):  # contiguous 1-D views for the kernel (1 dummy if None)
-            if x is None:
-                return np.zeros(1, dtype)
-            return np.ascontiguousarray(x, dtype).reshape(-1)
-
-        keep = ck.clip_paths(
-            np.ascontiguousarray(a),
-            np.ascontiguousarray(b),
+        k = self._kernel_images
+        return ck.clip_ends(
+            a,
+            b,
             n,
-            np.ascontiguousarray(c2w[:3, :3]),
-            np.ascontiguousarray(c2w[:3, 3]),
-            np.array([cam.fx, cam.fy, cam.cx, cam.cy], np.float64),
-            np.array(self.depth.shape, np.int64),
-            flat(self.depth, np.float32),
-            flat(self.raw, np.float32),
-            flat(self.near if mode == ck.MODE_SWEEP else None, np.float32),
-            flat(self.owner, np.int32),
-            flat(own_part, np.bool_),
+            k["rot"],
+            k["trans"],
+            k["intr"],
+            k["shape"],
+            k["depth"],
+            k["raw"],
+            self._kernel_near if mode == ck.MODE_SWEEP else k["none_f32"],
+            k["owner"],
+            k["none_bool"] if own_part is None else _flat(own_part, np.bool_),
             -1 if owner_id is None else int(owner_id),
-            np.array([self.tol_m, self.tol_sigma], np.float64),
+            k["tol"],
             mode,
             int(neutral_steps),
         )
-        return a + keep[:, None] * (b - a)
+
+    @cached_property
+    def _kernel_images(self) -> dict:
+        """The frame's arrays as `_clip_kernel` takes them (contiguous, flat, of its
+        dtypes; a 1-element dummy for a missing image), made once per frame."""
+        cam = self.camera
+        c2w = np.asarray(cam.camera2world, np.float64)
+        return {
+            "rot": np.ascontiguousarray(c2w[:3, :3]),
+            "trans": np.ascontiguousarray(c2w[:3, 3]),
+            "intr": np.array([cam.fx, cam.fy, cam.cx, cam.cy], np.float64),
+            "shape": np.array(self.depth.shape, np.int64),
+            "depth": _flat(self.depth, np.float32),
+            "raw": _flat(self.raw, np.float32),
+            "owner": _flat(self.owner, np.int32),
+            "tol": np.array([self.tol_m, self.tol_sigma], np.float64),
+            "none_f32": _flat(None, np.float32),
+            "none_bool": _flat(None, np.bool_),
+        }
+
+    @cached_property
+    def _kernel_near(self) -> np.ndarray:
+        """`near` flat for the kernel (sweeps only; made on the first sweep)."""
+        return _flat(self.near, np.float32)
 
     def clip_reference(
         self,
@@ -323,6 +342,21 @@ class FreeSpace:
             k[stay] = 0.0
             keep[rows] = k
         return a + keep[:, None] * (b - a)
+
+
+def _flat(x, dtype) -> np.ndarray:
+    """A contiguous 1-D array of `x` in `dtype` for the kernel (1 dummy if None)."""
+    if x is None:
+        return np.zeros(1, dtype)
+    return np.ascontiguousarray(x, dtype).reshape(-1)
+
+
+def _kernel():
+    """The compiled kernels (numba is imported on the first clip, not with the
+    module)."""
+    from . import _clip_kernel
+
+    return _clip_kernel
 
 
 def _paths(starts, ends, step_m: float, max_steps: int):

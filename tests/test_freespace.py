@@ -251,3 +251,33 @@ def test_hidden_by_other_needs_a_nearer_surface_of_another_object():
     # 0's own surface: its own, not another's; behind the background: another's
     assert fs.hidden_by_other(pts, 0).tolist() == [True, False, False, True]
     assert fs.hidden_by_other(pts, 1).tolist() == [False, False, True, True]
+
+
+def test_compiled_ends_and_path_length_equal_numpy_bit_for_bit():
+    """`clip` measures the longest path and forms the end points in the kernel: the
+    same roundings as np.linalg.norm(b - a, axis=1).max() and a + keep * (b - a)."""
+    from kinect2hull import _clip_kernel as ck
+    from kinect2hull.freespace import _paths
+
+    rng = np.random.default_rng(3)
+    depth = np.full((H, W), 2.0) + rng.normal(0, 0.002, (H, W))
+    depth[40:80, 60:100] = 1.2
+    fs = _space(depth)
+    a = np.array([_at(u, v, z) for u, v, z in rng.uniform(5, 100, (300, 3)) / [1, 1, 50]])
+    b = a + rng.normal(0, 0.2, a.shape) * rng.random((300, 1))
+    for _ in range(3):
+        got = ck.longest_path(a, b)
+        assert got == np.linalg.norm(b - a, axis=1).max()
+        b = b * 1.0000001 + 1e-9
+    a_, b_, n = _paths(a, b, 0.004, 96)
+    k = fs._kernel_images
+    keep = ck.clip_paths(
+        a_, b_, n, k["rot"], k["trans"], k["intr"], k["shape"], k["depth"], k["raw"],
+        k["none_f32"], k["owner"], k["none_bool"], -1, k["tol"], ck.MODE_FREE, 3,
+    )  # fmt: skip
+    assert 0 < np.count_nonzero((keep > 0) & (keep < 1))
+    ref = a_ + keep[:, None] * (b_ - a_)
+    assert fs.clip(a, b, 0.004).tobytes() == ref.tobytes()
+    nan = b.copy()
+    nan[7, 1] = np.nan
+    assert np.isnan(ck.longest_path(a, nan))
