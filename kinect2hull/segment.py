@@ -16,6 +16,7 @@ points' centroid above the support plane (world z without one), ties by point co
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -475,6 +476,12 @@ def decompose_objects_labeled(
                 obj.object, obj.points_world, lab, hulls[first:], hull_pts, build,
                 space, plane, max_total=config.max_parts,
             )  # fmt: skip
+            # a hull cut's sides keep their parent's meta: count their own pixels
+            for i in range(first, len(hulls)):
+                m = hulls[i].meta
+                n = int(np.count_nonzero(obj.pixel_index[lab == m["part"]] >= 0))
+                if m.get("n_pixels") != n:
+                    hulls[i] = dataclasses.replace(hulls[i], meta={**m, "n_pixels": n})
         labels[obj.object] = lab
     return Decomposition(hulls, labels, skipped)
 
