@@ -9,6 +9,8 @@ noise and disparity step at that depth, with a fixed floor). Used by `filters`.
 
 from __future__ import annotations
 
+from itertools import chain
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -201,6 +203,28 @@ def _order_clusters(
     return out
 
 
+def _nearest_other(points, tol, owner, inside, tree, c, k, r_max) -> int:
+    """The cluster (owner) of the nearest point of another cluster within the
+    tolerance of a member of cluster `k` (members `c`), -1 when there is none.
+
+    All members' ball neighbours at once; on equal distances the earlier member, and
+    its earlier neighbour in the ball's order, wins (as a loop over the members that
+    keeps a strictly smaller distance would)."""
+    near = tree.query_ball_point(points[c], r_max)
+    lens = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
+    nb = inside[np.fromiter(chain.from_iterable(near), dtype=np.int64, count=lens.sum())]
+    a = np.repeat(c, lens)
+    other = owner[nb] != k
+    nb, a = nb[other], a[other]
+    if len(nb) == 0:
+        return -1
+    d = np.linalg.norm(points[nb] - points[a], axis=1)
+    ok = np.flatnonzero(d <= np.maximum(tol[a], tol[nb]))
+    if len(ok) == 0:
+        return -1
+    return int(owner[nb[ok[np.argmin(d[ok])]]])
+
+
 def attach_small_clusters(
     points: np.ndarray,
     clusters: list[np.ndarray],
@@ -232,16 +256,7 @@ def attach_small_clusters(
         c = members[k]
         if len(c) == 0 or len(c) >= small:
             continue
-        best, to = np.inf, -1
-        for a, near in zip(c, tree.query_ball_point(points[c], r_max), strict=True):
-            nb = inside[np.asarray(near, dtype=np.int64)]
-            nb = nb[owner[nb] != k]
-            if len(nb) == 0:
-                continue
-            d = np.linalg.norm(points[nb] - points[a], axis=1)
-            ok = d <= np.maximum(tol[a], tol[nb])
-            if ok.any() and d[ok].min() < best:
-                best, to = float(d[ok].min()), int(owner[nb[ok][np.argmin(d[ok])]])
+        to = _nearest_other(points, tol, owner, inside, tree, c, k, r_max)
         if to < 0:
             continue
         members[to] = np.sort(np.concatenate([members[to], c]))
