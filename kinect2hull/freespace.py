@@ -186,14 +186,15 @@ class FreeSpace:
         top, then stayed that part of its top), where it is in fact behind the occluder
         and goes on into its shadow."""
         cam = self.camera
-        mask = pixel_mask(pixels, cam.width, cam.height)
-        if self.raw is None or depth_m is None or len(depth_m) == 0:
+        mask, box = _pixel_mask_box(pixels, cam.width, cam.height)
+        if self.raw is None or depth_m is None or len(depth_m) == 0 or box is None:
             return mask
         z0 = float(np.min(depth_m))
         band = float(self.band(np.array([z0]))[0])
-        idx = np.flatnonzero(mask)
-        d = self.raw.reshape(-1).take(idx)
-        mask[idx[(d > 0) & (d < z0 - band)]] = False
+        v0, v1, u0, u1 = box  # the mask is all inside its box
+        d = self.raw.reshape(cam.height, cam.width)[v0:v1, u0:u1]
+        crop = mask.reshape(cam.height, cam.width)[v0:v1, u0:u1]  # a view of mask
+        crop[(d > 0) & (d < z0 - band)] = False
         return mask
 
     def hidden_by_other(self, points_world: np.ndarray, owner_id: int) -> np.ndarray:
@@ -393,13 +394,20 @@ def pixel_mask(
 ) -> np.ndarray:
     """(height * width,) bool: the pixels of a (voxel-downsampled, so sparse) point set,
     closed by a (2 grow_px + 1)^2 maximum filter on its bounding box."""
+    return _pixel_mask_box(pixels, width, height, grow_px)[0]
+
+
+def _pixel_mask_box(
+    pixels: np.ndarray, width: int, height: int, grow_px: int = 2
+) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
+    """`pixel_mask` and the box (v0, v1, u0, u1) of the image it set (None: empty)."""
     import cv2
 
     out = np.zeros(width * height, dtype=bool)
     pix = np.asarray(pixels, dtype=np.int64)
     pix = pix[(pix >= 0) & (pix < out.size)]
     if len(pix) == 0:
-        return out
+        return out, None
     v, u = np.divmod(pix, width)
     v0, v1 = max(int(v.min()) - grow_px, 0), min(int(v.max()) + grow_px + 1, height)
     u0, u1 = max(int(u.min()) - grow_px, 0), min(int(u.max()) + grow_px + 1, width)
@@ -409,4 +417,4 @@ def pixel_mask(
     crop = cv2.dilate(crop, k)
     img = out.reshape(height, width)
     img[v0:v1, u0:u1] = crop.astype(bool)
-    return out
+    return out, (v0, v1, u0, u1)

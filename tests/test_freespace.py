@@ -281,3 +281,29 @@ def test_compiled_ends_and_path_length_equal_numpy_bit_for_bit():
     nan = b.copy()
     nan[7, 1] = np.nan
     assert np.isnan(ck.longest_path(a, nan))
+
+
+def test_part_mask_equals_the_whole_image_pass():
+    """`part_mask` clears the nearer-surface pixels within the mask's box only: the
+    same mask as testing every pixel of the closed mask, on random parts over random
+    depth (float32 comparisons as before)."""
+    rng = np.random.default_rng(5)
+    depth = rng.uniform(0.5, 3.0, (H, W))
+    depth[rng.random((H, W)) < 0.1] = 0.0
+    fs = _space(depth)
+    changed = 0
+    for _ in range(20):
+        v0, u0 = rng.integers(0, H - 10), rng.integers(0, W - 10)
+        vv = rng.integers(v0, min(v0 + 40, H), 200)
+        uu = rng.integers(u0, min(u0 + 60, W), 200)
+        pix = vv * W + uu
+        z = rng.uniform(0.8, 2.5, len(pix))
+        got = fs.part_mask(pix, z)
+        ref = pixel_mask(pix, W, H)
+        idx = np.flatnonzero(ref)
+        d = fs.raw.reshape(-1).take(idx)
+        band = float(fs.band(np.array([float(z.min())]))[0])
+        ref[idx[(d > 0) & (d < float(z.min()) - band)]] = False
+        np.testing.assert_array_equal(got, ref)
+        changed += int(np.count_nonzero(pixel_mask(pix, W, H) & ~got))
+    assert changed > 100
