@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import QhullError
 
+from ._view_kernel import mean_unit_ray
 from .errors import ConfigError
 from .flat_top import seen_flat_top
 from .freespace import FreeSpace
@@ -228,7 +229,8 @@ def _view_frame(
     """(up, view, across): the support normal (world z without one), the mean viewing
     direction made horizontal, and the horizontal direction across the view."""
     up = np.asarray(plane[:3], np.float64) if plane is not None else np.array([0, 0, 1.0])
-    view = _unit(_unit(pts - eye).mean(axis=0))
+    # = _unit(_unit(pts - eye).mean(axis=0)), the mean in one compiled pass
+    view = _unit(mean_unit_ray(pts, np.ascontiguousarray(eye, dtype=np.float64)))
     flat = view - (view @ up) * up
     if np.linalg.norm(flat) > 1e-3:  # else the camera looks straight down
         view = _unit(flat)
@@ -247,6 +249,11 @@ def _sources(pts: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     step = max(int(np.ceil(len(pts) / max(k, 1))), 1)
     hull_v = _hull_vertices(pts)
     return np.vstack([hull_v, pts[::step]]), hull_v
+
+
+def _spread(x: np.ndarray) -> float:
+    """max - min of a 1-D array (np.ptp, without its dispatch)."""
+    return float(x.max() - x.min())
 
 
 def _slice_thickness(
@@ -268,17 +275,18 @@ def _slice_thickness(
     its own width and seen depth (T ~ its radius)."""
     h = pts @ up
     k = np.floor((h - h.min()) / slab_m).astype(np.int64)
-    whole = p.depth_factor * (float(np.ptp(pts @ across)) + 2 * g) - float(
-        np.ptp(pts @ view)
-    )
+    whole = p.depth_factor * (_spread(pts @ across) + 2 * g) - _spread(pts @ view)
+    # the slabs in increasing k, each one's points in their order (a stable sort): the
+    # same arrays as pts[k == s] without a pass over all points per slab
+    order = np.argsort(k, kind="stable")
+    cuts = np.flatnonzero(np.diff(k[order])) + 1
     per_slab = []
-    for s in np.unique(k):
-        sel = k == s
-        if np.count_nonzero(sel) < 8:
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(k)], strict=True):
+        if b - a < 8:
             continue
-        q = pts[sel]
-        w = float(np.ptp(q @ across)) + 2 * g
-        per_slab.append(p.depth_factor * w - float(np.ptp(q @ view)))
+        q = pts[order[a:b]]
+        w = _spread(q @ across) + 2 * g
+        per_slab.append(p.depth_factor * w - _spread(q @ view))
     # the median slab: the body's own figure, not a noisy end slab's
     return max(whole, float(np.median(per_slab))) if per_slab else whole
 

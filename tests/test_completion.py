@@ -180,3 +180,37 @@ def test_flat_top_rule_needs_an_upright_part(tilt, upright):
     top = h >= h.max() - 0.01
     view, across = np.array([0.0, 1.0, 0.0]), np.array([-1.0, 0.0, 0.0])
     assert top_outlines_footprint(pts, top, view, across, 0.008) is upright
+
+
+def test_compiled_mean_ray_and_slab_thickness_equal_numpy_bit_for_bit():
+    """`_view_frame`'s compiled mean ray is numpy's _unit(pts - eye).mean(axis=0) to
+    the bit (also with rays of length 0), and `_slice_thickness` (slabs by a stable
+    sort) the per-slab loop over pts[k == s] it replaced."""
+    from kinect2hull._view_kernel import mean_unit_ray
+    from kinect2hull.completion import CompletionParams, _slice_thickness, _unit
+
+    p = CompletionParams("extrude", 1.0, 0.01, 0.3, 0.02, 0.005, 1.0)
+    for seed in range(40):
+        g = np.random.default_rng(seed)
+        n = int(g.integers(1, 4000))
+        pts = g.normal(size=(n, 3)) * g.uniform(0.01, 0.5) + [0.0, 1.0, 0.5]
+        eye = g.normal(size=3)
+        if seed % 5 == 0:
+            pts[: n // 4] = eye  # zero-length rays
+        ref = _unit(pts - eye).mean(axis=0)
+        assert mean_unit_ray(pts, eye).tobytes() == ref.tobytes()
+        up, view = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+        across = np.array([1.0, 0.0, 0.0])
+        h = pts @ up
+        k = np.floor((h - h.min()) / 0.02).astype(np.int64)
+        whole = p.depth_factor * (float(np.ptp(pts @ across)) + 0.004) - float(
+            np.ptp(pts @ view)
+        )
+        per = [
+            p.depth_factor * (float(np.ptp(pts[k == s] @ across)) + 0.004)
+            - float(np.ptp(pts[k == s] @ view))
+            for s in np.unique(k)
+            if np.count_nonzero(k == s) >= 8
+        ]
+        want = max(whole, float(np.median(per))) if per else whole
+        assert _slice_thickness(pts, up, view, across, 0.002, p) == want
