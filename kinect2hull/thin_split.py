@@ -130,6 +130,11 @@ class ThinSplitParams:
     trim: bool = True
     """Cut each final piece's hull back from seen-free space by planes that keep its
     visible points (`thin_trim`)."""
+    sample_seed: int = 0
+    """The Monte-Carlo samples are seeded by the object index and this (0: the
+    object index alone). Another value draws another realisation of every sample,
+    so `bench/real_frames.py --thin-split sample_seed=K` shows how far the figures
+    move with the sampling alone."""
 
     def __post_init__(self) -> None:
         for name in ("max_free_fraction", "object_free_fraction"):
@@ -153,6 +158,11 @@ class ThinSplitParams:
         for name in ("min_free_volume_m3", "small_free_volume_m3"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"thin split {name}: must be >= 0")
+        s = self.sample_seed
+        if not isinstance(s, (int, np.integer)) or isinstance(s, bool) or s < 0:
+            raise ConfigError(
+                f"thin split sample_seed: must be an integer >= 0, got {s!r}"
+            )
 
 
 Build = Callable[[np.ndarray, int], Hull]
@@ -289,7 +299,7 @@ def split_object(
         build,
         space,
         up / np.linalg.norm(up),
-        seed=int(obj_index),
+        seed=_object_seed(obj_index, params),
         params=params,
         order=lambda raw: order_parts(points_world, raw, support_plane),
         max_total=max_total,
@@ -297,10 +307,17 @@ def split_object(
     if params.trim:
         from .thin_trim import trim_pieces
 
-        out = trim_pieces(lab, out, hull_points, points_world, space, int(obj_index))
+        out = trim_pieces(
+            lab, out, hull_points, points_world, space, _object_seed(obj_index, params)
+        )
     if params.cover_raw:
         out = cover_points(lab, out, points_world)
     return lab, out
+
+
+def _object_seed(obj_index: int, p: ThinSplitParams) -> int:
+    """The seed of one object's samples (`ThinSplitParams.sample_seed`)."""
+    return int(obj_index) + 1_000_003 * int(p.sample_seed)
 
 
 def cover_points(labels: np.ndarray, hulls: list[Hull], points: np.ndarray) -> list[Hull]:

@@ -336,3 +336,16 @@ def test_joggled_side_hulls_hold_the_samples_the_exact_hull_holds():
     flat[:, 2] = 0.3
     assert _halfspaces(flat) is None
     assert _halfspaces(g.random((4, 3))) is None
+
+
+def test_sample_seed_draws_other_samples_and_zero_is_the_object_index():
+    from kinect2hull.thin_split import _object_seed
+
+    assert _object_seed(3, ThinSplitParams()) == 3  # the seed of every earlier run
+    assert _object_seed(3, ThinSplitParams(sample_seed=2)) not in (3, 2)
+    assert _object_seed(3, ThinSplitParams(sample_seed=1)) != _object_seed(
+        4, ThinSplitParams(sample_seed=1)
+    )
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="sample_seed"):
+            ThinSplitParams(sample_seed=bad)
