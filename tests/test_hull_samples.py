@@ -36,3 +36,31 @@ def test_flat_hull_gives_no_samples_and_draws_nothing():
     rng = np.random.default_rng(1)
     assert sample_hull(flat, 100, rng).shape == (0, 3)
     assert rng.random() == np.random.default_rng(1).random()
+
+
+def test_compiled_tetrahedra_equal_numpy_also_past_one_sum_block():
+    """The volumes, their total (numpy's blocked pairwise sum, up to 128 values per
+    block; longer arrays in numpy) and so the samples are numpy's to the bit, for
+    hulls with fewer and with more than 128 faces."""
+    from kinect2hull.hull_samples import _BLOCK, _block_sum, _tetra_compiled, _tetra_numpy
+
+    faces = []
+    for seed in range(12):
+        g = np.random.default_rng(seed)
+        p = g.normal(size=(int(g.integers(20, 2000)), 3))
+        if seed % 2:
+            p /= np.linalg.norm(p, axis=1, keepdims=True)  # on a sphere: many faces
+        h = bounded_hull(p, "h", 0, max_vertices=400)
+        c = np.asarray(h.centroid, dtype=np.float64)
+        got = _tetra_compiled(h.vertices, h.faces, c)
+        ref = _tetra_numpy(h.vertices, h.faces, c)
+        for x, y in zip(got, ref, strict=True):
+            assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
+        a = sample_hull(h, 999, np.random.default_rng(seed))
+        b = sample_hull(h, 999, np.random.default_rng(seed), compiled=False)
+        np.testing.assert_array_equal(a, b)
+        faces.append(len(h.faces))
+    assert min(faces) < _BLOCK < max(faces)
+    for n in (0, 1, 7, 8, 9, 64, 127, 128):
+        x = np.random.default_rng(n).random(n) * 1e-3
+        assert _block_sum(x) == x.sum()
