@@ -62,6 +62,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.spatial import cKDTree
 
+from ._fps_kernel import farthest_point_indices
 from .camera import Camera
 from .lineofsight import NearestLookup as _NearestLookup
 from .lineofsight import free_space_image, kinect_sigma_z_m, visibility_matrix
@@ -192,14 +193,20 @@ def smooth_and_normals(
 
 
 def farthest_point_sample(
-    points: np.ndarray, m: int, rng: np.random.Generator
+    points: np.ndarray, m: int, rng: np.random.Generator, compiled: bool = True
 ) -> np.ndarray:
-    """Indices (m,) of `m` points spread by farthest-point sampling, random start."""
+    """Indices (m,) of `m` points spread by farthest-point sampling, random start.
+    `compiled=False`: the numpy loop (the reference of `_fps_kernel`)."""
     n = len(points)
     if m >= n:
         return np.arange(n, dtype=np.int64)
     idx = np.zeros(m, dtype=np.int64)
     idx[0] = int(rng.integers(n))
+    if n <= 2048 and compiled:
+        # the loop below, compiled (the same sums, the same first-largest choice)
+        return farthest_point_indices(
+            np.ascontiguousarray(points, dtype=np.float64), m, idx[0]
+        )
     if n <= 2048:
         # all squared distances at once (n <= 2048: <= 32 MB), then the loop is only
         # a minimum and an argmax per sample; same sums as the row-wise form below
