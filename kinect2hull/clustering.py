@@ -106,15 +106,35 @@ def organised_clusters(
     tolerance_m: float,
     radius_px: int = 2,
     node_tolerance_m: np.ndarray | None = None,
+    compiled: bool = True,
 ) -> np.ndarray:
     """(len(idx),) component labels of grid nodes linked when image-window neighbours
     (offset <= radius_px, which bridges one missing pixel) are closer than tolerance_m,
     or, with `node_tolerance_m` ((len(idx),) per node), than the larger tolerance of
-    the two nodes of each pair (the depth-adaptive tolerance at the farther one)."""
+    the two nodes of each pair (the depth-adaptive tolerance at the farther one).
+    `compiled=False`: the edges in numpy (the reference of `_cluster_kernel`)."""
     h, w = shape
     n = len(idx)
     member = -np.ones(h * w, dtype=np.int64)
     member[idx] = np.arange(n)
+    if compiled:
+        from ._cluster_kernel import window_edges
+
+        per_node = node_tolerance_m is not None
+        node_tol = node_tolerance_m if per_node else np.zeros(1)
+        r, c = window_edges(
+            np.ascontiguousarray(points, dtype=np.float64),
+            np.ascontiguousarray(idx, dtype=np.int64),
+            member,
+            int(h),
+            int(w),
+            np.ascontiguousarray(_window_offsets(radius_px), dtype=np.int64),
+            np.ascontiguousarray(node_tol, dtype=np.float64),
+            per_node,
+            0.0 if per_node else float(tolerance_m**2),
+        )
+        graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n))
+        return connected_components(graph, directed=False)[1]
     v, u = np.divmod(idx, w)
     rows, cols = [], []
     for dv, du in _window_offsets(radius_px):

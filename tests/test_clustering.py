@@ -74,3 +74,29 @@ def test_two_touching_and_one_far_cluster():
     cl = [np.arange(60), np.array([60, 61]), np.array([62, 63])]
     out = attach_small_clusters(pts, cl, small=5, tolerance_m=0.015)
     assert [c.tolist() for c in out] == [list(range(62)), [62, 63]]
+
+
+def test_compiled_organised_clusters_equal_numpy():
+    """The compiled edge search links the same grid neighbours as the numpy passes:
+    the same components, with a scalar and with per-node tolerances (some exactly
+    at the tolerance, where the rounding of the squared distance decides)."""
+    from kinect2hull.clustering import organised_clusters
+
+    h, w = 30, 40
+    split = 0
+    for seed in range(30):
+        g = np.random.default_rng(seed)
+        uu, vv = np.meshgrid(np.arange(w), np.arange(h))
+        z = 1.0 + 0.3 * (uu > 20) + g.normal(0, 0.004, (h, w))
+        pts = np.stack([uu * 0.002 * z, vv * 0.002 * z, z], -1).reshape(-1, 3)
+        idx = np.flatnonzero(g.random(h * w) < 0.8)
+        tol = g.uniform(0.003, 0.02, len(idx))
+        d = np.linalg.norm(pts[idx[1:]] - pts[idx[:-1]], axis=1)
+        tol[:-1:3] = d[::3]  # exactly the distance to the next node
+        for kw in ({"node_tolerance_m": tol}, {}):
+            for r in (1, 2):
+                got = organised_clusters(pts, (h, w), idx, 0.01, r, **kw)
+                ref = organised_clusters(pts, (h, w), idx, 0.01, r, **kw, compiled=False)
+                np.testing.assert_array_equal(got, ref)
+                split += int(got.max()) > 0
+    assert split > 20  # the depth step splits the frames into several components
