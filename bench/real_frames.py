@@ -39,7 +39,16 @@ Per frame (in-process, imports excluded, default configuration, seed 0):
 (`synth_dining_seed_<s>`, outside the static sequence) and summarises their
 seen-free shares (`dining_seeds_seen_free`: mean, max, frames above 0.05): the
 seen-free share of one rendering moves by +-0.01 with the noise alone, so a change
-judged on the three static frames alone can be luck.
+judged on the three static frames alone can be luck. `--thin-split sample_seed=K`
+draws another realisation of the thin split's Monte-Carlo samples: the per-frame
+figures move with it too (PCL milk/bottles 0.041-0.053 over seeds 0-4).
+
+`--perturb` runs every frame a second time with its camera and points moved by
+`PERTURB_M` (1e-12 m) and reports per frame `perturbed` (hulls, volume_rel_change,
+seen_free_fraction) and over the frames `perturbation` (frames_changed: hull count
+or volume moved by more than 1e-4; the median and max relative volume change; the
+largest seen-free change): how far the pipeline moves for a change nothing could
+measure (a live stream, a pose through a quaternion round trip).
 """
 
 from __future__ import annotations
@@ -165,6 +174,62 @@ def _time(cloud, fcfg, scfg, repeats: int):
     return ts, cpu, res, objs, dec
 
 
+PERTURB_M = 1e-12
+"""`--perturb`: how far (m) the camera and every point are moved along world x: a
+change no sensor or pose estimate resolves (a pose through a quaternion round trip
+moves by 1e-13 - 1e-10)."""
+
+
+def perturbed(cloud, shift_m: float = PERTURB_M):
+    """The same frame with its camera pose and points moved by `shift_m` along x."""
+    import dataclasses
+
+    c2w = cloud.camera.camera2world.copy()
+    c2w[0, 3] += shift_m
+    cam = dataclasses.replace(cloud.camera, camera2world=c2w)
+    pts = cloud.points_world + np.array([shift_m, 0.0, 0.0])
+    return dataclasses.replace(cloud, camera=cam, points_world=pts)
+
+
+def _perturbation(cloud, fcfg, scfg, hulls) -> dict:
+    """How far the hulls move when the frame is `perturbed`: hull count, total
+    volume (relative change), seen-free share."""
+    moved = perturbed(cloud)
+    *_, dec = _time(moved, fcfg, scfg, 1)
+    v0 = float(sum(h.volume_m3 for h in hulls))
+    v1 = float(sum(h.volume_m3 for h in dec.hulls))
+    sf = seen_free_fraction(dec.hulls, moved, np.random.default_rng(0))
+    return {
+        "hulls": len(dec.hulls),
+        "volume_rel_change": float(f"{abs(v1 / v0 - 1.0) if v0 > 0 else 0.0:.3g}"),
+        "seen_free_fraction": round(sf, 4),
+    }
+
+
+def _perturb_summary(frames: dict) -> dict:
+    """Over the frames run with `--perturb` (empty without it)."""
+    rows = [(v, v["perturbed"]) for v in frames.values() if "perturbed" in v]
+    if not rows:
+        return {}
+    rel = [p["volume_rel_change"] for _, p in rows]
+    return {
+        "perturbation": {
+            "shift_m": PERTURB_M,
+            "n": len(rows),
+            "frames_changed": int(
+                sum(p["hulls"] != v["hulls"] or p["volume_rel_change"] > 1e-4
+                    for v, p in rows)
+            ),  # fmt: skip
+            "volume_rel_change_median": float(f"{np.median(rel):.3g}"),
+            "volume_rel_change_max": float(f"{np.max(rel):.3g}"),
+            "seen_free_abs_change_max": round(
+                max(abs(p["seen_free_fraction"] - v["seen_free_fraction"])
+                    for v, p in rows), 4,
+            ),  # fmt: skip
+        }
+    }
+
+
 def run_frame(
     cloud,
     up_cam,
@@ -173,6 +238,7 @@ def run_frame(
     repeats: int,
     preview: Path | None,
     peer: bool = True,
+    perturb: bool = False,
 ):
     from kinect2hull.config import FilterConfig
     from kinect2hull.evaluate import evaluate_points
@@ -230,6 +296,10 @@ def run_frame(
             None if cpu0 is None else round(1e3 * float(np.median(cpu0)), 1)
         ),
     }
+    if perturb:
+        out["perturbed"] = _perturbation(
+            cloud, fcfg, SegmentConfig(**MEASURED), dec.hulls
+        )
     if preview is not None:
         from kinect2hull.exchange.preview import write_preview
 
@@ -339,6 +409,12 @@ def main() -> None:
         metavar="A-B",
         help="also run the dining room with noise seeds A..B (synth_dining_seed_<s>)",
     )
+    ap.add_argument(
+        "--perturb",
+        action="store_true",
+        help=f"also run each frame moved by {PERTURB_M:g} m (camera and points) and "
+        "report how far its hulls move (perturbed, perturbation)",
+    )
     args = ap.parse_args()
     try:
         seeds = _seed_range(args.dining_seeds)
@@ -374,7 +450,7 @@ def main() -> None:
                 run_frame(cloud, up, kind, d_exp, 1, None, not args.no_peer)
                 warm = True
             frames[name] = run_frame(
-                cloud, up, kind, d_exp, args.repeats, pv, not args.no_peer
+                cloud, up, kind, d_exp, args.repeats, pv, not args.no_peer, args.perturb
             )
         except Exception as exc:  # a failed frame is a result too
             frames[name] = {"error": f"{type(exc).__name__}: {exc}"}
@@ -408,6 +484,7 @@ def main() -> None:
         ),
         **_peer_summary(ok),
         **_seed_summary(frames),
+        **_perturb_summary(frames),
         "thin_split": "off" if args.no_thin_split else (args.thin_split or "default"),
     }
     print(json.dumps(doc, indent=1))

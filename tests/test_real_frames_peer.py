@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,3 +90,25 @@ def test_dining_seed_range_and_its_summary(rf):
     s = rf._seed_summary(frames)["dining_seeds_seen_free"]
     assert s == {"mean": 0.05, "max": 0.06, "above_0.05": 1, "n": 2}
     assert rf._seed_summary({"tum": {"seen_free_fraction": 0.1}}) == {}
+
+
+def test_perturbed_moves_camera_and_points_together_and_the_summary_counts(rf):
+    cloud, *_ = rf._frame_from_room("synth_wall", 0)
+    moved = rf.perturbed(cloud, 1e-6)
+    d = moved.camera.camera2world[:3, 3] - cloud.camera.camera2world[:3, 3]
+    np.testing.assert_allclose(d, [1e-6, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(moved.points_world - cloud.points_world, 0.0, atol=2e-6)
+    assert np.array_equal(moved.depth_m, cloud.depth_m)  # the image is the same
+    frames = {
+        "a": {"hulls": 3, "seen_free_fraction": 0.02,
+              "perturbed": {"hulls": 3, "volume_rel_change": 1e-7,
+                            "seen_free_fraction": 0.02}},
+        "b": {"hulls": 5, "seen_free_fraction": 0.04,
+              "perturbed": {"hulls": 6, "volume_rel_change": 0.1,
+                            "seen_free_fraction": 0.035}},
+        "c": {"hulls": 2, "seen_free_fraction": 0.01},
+    }  # fmt: skip
+    s = rf._perturb_summary(frames)["perturbation"]
+    assert (s["n"], s["frames_changed"]) == (2, 1)
+    assert s["volume_rel_change_max"] == 0.1 and s["seen_free_abs_change_max"] == 0.005
+    assert rf._perturb_summary({"c": frames["c"]}) == {}
