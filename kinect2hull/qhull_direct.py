@@ -11,12 +11,29 @@ the caller asks for, so the answers are `ConvexHull`'s to the bit
 
 `_Qhull` is private to scipy (the class `ConvexHull` is built on); it is used here the
 way `ConvexHull.__init__` and `ConvexHull._update` use it.
+
+The same point set is often hulled more than once in a frame: a part's visible points
+by its completion, then by the split cuts' scoring and the trim candidates of the
+piece they stay (50 of the 496 vertex hulls of the TUM desk frame, all large).
+`hull_vertex_index` keeps the last `_CACHE_SIZE` answers for sets of at least
+`_CACHE_MIN_POINTS` points, keyed by their bytes: Qhull is deterministic, so a repeated
+set gets the answer it would compute again.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
+
 import numpy as np
 from scipy.spatial._qhull import _Qhull
+
+_CACHE_SIZE = 32
+"""Vertex answers kept (the sets repeat within one object's split, a few calls apart)."""
+_CACHE_MIN_POINTS = 100
+"""Smaller sets are not looked up (their Qhull run costs about what the key does)."""
+_cache: OrderedDict = OrderedDict()
+_cache_lock = threading.Lock()
 
 
 def _run(points: np.ndarray, options: bytes) -> _Qhull:
@@ -32,7 +49,27 @@ def _run(points: np.ndarray, options: bytes) -> _Qhull:
 
 def hull_vertex_index(points: np.ndarray, options: bytes = b"") -> np.ndarray:
     """(k,) intc indices of the hull vertices of (n, 3) `points`, increasing:
-    `ConvexHull(points).vertices` for 3-D points. Raises `QhullError` (flat, too few)."""
+    `ConvexHull(points).vertices` for 3-D points. Raises `QhullError` (flat, too few).
+    Repeated large sets are answered from a small cache (module docstring)."""
+    pts = np.ascontiguousarray(points, dtype=np.double)
+    if pts.ndim != 2 or len(pts) < _CACHE_MIN_POINTS:
+        return _vertex_index(pts, options)
+    key = (pts.shape, options, pts.tobytes())
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is not None:
+            _cache.move_to_end(key)
+    if hit is not None:
+        return hit.copy()
+    idx = _vertex_index(pts, options)
+    with _cache_lock:
+        _cache[key] = idx
+        while len(_cache) > _CACHE_SIZE:
+            _cache.popitem(last=False)
+    return idx.copy()
+
+
+def _vertex_index(points: np.ndarray, options: bytes) -> np.ndarray:
     q = _run(points, options)
     try:
         simplices = q.get_simplex_facet_array()[0]

@@ -70,3 +70,26 @@ def test_flat_and_too_few_points_raise_as_convexhull_does():
             hull_equations_volume_area(pts)
     with pytest.raises(ValueError, match="shape"):
         hull_vertex_index(np.zeros(6))
+
+
+def test_repeated_sets_are_answered_by_value():
+    """A repeated large set gets the same answer from the cache; a set with one
+    coordinate changed (same shape) is hulled anew; answers are copies."""
+    import kinect2hull.qhull_direct as qd
+
+    g = np.random.default_rng(11)
+    pts = g.normal(size=(qd._CACHE_MIN_POINTS + 50, 3))
+    first = hull_vertex_index(pts)
+    first[:] = -1  # the caller's copy
+    again = hull_vertex_index(pts.copy())
+    np.testing.assert_array_equal(again, ConvexHull(pts).vertices)
+    moved = pts.copy()
+    far = int(np.argmax(np.linalg.norm(moved, axis=1)))
+    moved[far] *= 0.01  # a vertex pulled inside
+    got = hull_vertex_index(moved)
+    np.testing.assert_array_equal(got, ConvexHull(moved).vertices)
+    assert far in again and far not in got
+    for seed in range(qd._CACHE_SIZE + 5):  # more sets than are kept
+        hull_vertex_index(np.random.default_rng(seed).normal(size=(150, 3)))
+    assert len(qd._cache) == qd._CACHE_SIZE
+    np.testing.assert_array_equal(hull_vertex_index(pts), ConvexHull(pts).vertices)
