@@ -6,6 +6,8 @@ few samples: on the TUM desk frame that was ~0.2 s of the carved completion's 0.
 This kernel walks each path sample by sample and stops at its first blocked one, with
 the same rules (`FreeSpace._classify`, `FreeSpace.clip`); `clip_reference` keeps the
 numpy version, and tests/test_freespace.py checks the two against each other.
+`free_beyond` is the per-point test of `FreeSpace.free_unfiltered` (the Monte-Carlo
+samples of `hull_samples`), checked against `free_unfiltered_reference`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,31 @@ MODE_OWNER = 1
 MODE_SWEEP = 2
 """A sweep: beyond the part's own pixels only through space hidden behind something
 nearer (`own_part`)."""
+
+
+@njit(cache=True)
+def free_beyond(xc, intr, shape, depth, tol):  # pragma: no cover - compiled
+    """(n,) bool: optical-frame points (n, 3) `xc` in front of `depth` (h*w,) at their
+    pixel by more than the band `tol[0] + tol[1] * sigma_z(z)`: `FreeSpace._project`
+    and the test of `free_unfiltered`, per point in numpy's order of operations."""
+    n = xc.shape[0]
+    h, w = shape[0], shape[1]
+    fx, fy, cx, cy = intr[0], intr[1], intr[2], intr[3]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        z = xc[i, 2]
+        if not z > 1e-6:
+            continue
+        zs = max(z, 1e-6)
+        u = np.rint(fx * xc[i, 0] / zs + cx)
+        v = np.rint(fy * xc[i, 1] / zs + cy)
+        if not ((u >= 0) and (u < w) and (v >= 0) and (v < h)):
+            continue
+        d = np.float64(depth[int(v) * w + int(u)])
+        s = z - 0.4
+        band = tol[0] + tol[1] * (0.0012 + 0.0019 * (s * s))
+        out[i] = (d > 0) and (d > z + band)
+    return out
 
 
 @njit(cache=True)

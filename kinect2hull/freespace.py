@@ -216,6 +216,21 @@ class FreeSpace:
         """(n,) bool: as `free`, but against the unfiltered depth (`raw`, when given):
         a point just beside a silhouette, over the background, is free, as the
         benchmark's ground truth counts it."""
+        x = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        cam = self.camera
+        # `_project`'s rotation in numpy, the rest per point compiled (same roundings)
+        xc = (x - cam.camera2world[:3, 3]) @ cam.camera2world[:3, :3]
+        k = self._kernel_images
+        return _kernel().free_beyond(
+            np.ascontiguousarray(xc),
+            k["intr"],
+            k["shape"],
+            k["raw"] if self.raw is not None else k["depth"],
+            k["tol"],
+        )
+
+    def free_unfiltered_reference(self, points_world: np.ndarray) -> np.ndarray:
+        """`free_unfiltered` in numpy (`_project`): the kernel's reference."""
         depth = self.raw if self.raw is not None else self.depth
         x = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
         z, ok, flat, band = self._project(x)

@@ -307,3 +307,23 @@ def test_part_mask_equals_the_whole_image_pass():
         np.testing.assert_array_equal(got, ref)
         changed += int(np.count_nonzero(pixel_mask(pix, W, H) & ~got))
     assert changed > 100
+
+
+def test_compiled_free_unfiltered_equals_numpy():
+    """The compiled seen-free test answers as `_project` and the band in numpy, for
+    points in front of, at and behind the measured depth, behind the camera and
+    outside the image; with and without the unfiltered depth."""
+    rng = np.random.default_rng(9)
+    depth = np.full((H, W), 1.5) + rng.normal(0, 0.003, (H, W))
+    depth[rng.random((H, W)) < 0.05] = 0.0
+    depth[30:70, 40:90] = 0.9
+    fs = _space(depth)
+    plain = FreeSpace(free_depth_image(depth, 2), _camera(), 0.006, 3.0)
+    u, v = rng.uniform(-20, W + 20, 3000), rng.uniform(-20, H + 20, 3000)
+    z = rng.uniform(-0.5, 2.5, 3000)
+    x = np.array([_at(*p) for p in zip(u, v, np.abs(z), strict=True)])
+    x[z < 0] = 2 * _at(W / 2, H / 2, 0.0) - x[z < 0]  # behind the camera
+    for space in (fs, plain):
+        got = space.free_unfiltered(x)
+        np.testing.assert_array_equal(got, space.free_unfiltered_reference(x))
+        assert 300 < np.count_nonzero(got) < 2700
