@@ -14,7 +14,10 @@ Vertex cap: a polytope cut out by F halfspaces has at most 2F - 4 vertices (Eule
 formula for a simple polytope, tight when every vertex has degree 3). So keeping at most
 F = (max_vertices + 4) // 2 facet normals and placing each plane at the support value
 of the points (plus margin) bounds the vertex count *and* contains every point exactly,
-whatever normals are chosen.
+whatever normals are chosen. Before that, a hull whose excess vertices only lie on its
+edges and flat sides is kept as the hull of its corners, scaled to hold every point.
+Which normals and corners: `hull_cap`, chosen so that a ~1e-9 relative perturbation of
+the points does not make the result jump.
 """
 
 from __future__ import annotations
@@ -24,34 +27,20 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .constants import INSIDE_TOL_M, PLANE_DEDUP_DECIMALS
 from .errors import DataError
+from .hull_cap import (
+    CAP_MIN_AREA_SHARE,
+    _unique_rows,
+    corner_hull,
+    hull_corners,
+    merge_directions,
+    select_normals,
+)
 from .hulls import Hull, dedup_planes
 from .validate import check_points
 
 #: Qhull options for halfspace intersection: "QJ" is not used because joggling moves
 #: planes; the intersection vertices are exact up to float rounding (~1e-15 m).
 _HS_OPTIONS = "Qt"
-
-
-def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct rows of (m, c) `key` in order of first occurrence.
-
-    Returns `first` (u,) int64, the index of each distinct row's first occurrence,
-    increasing, and `group` (m,) int64, the position in `first` of each row's value.
-    The same grouping as np.unique(key, axis=0, return_index=True,
-    return_inverse=True), by one lexsort instead of a structured-dtype sort (that
-    call costs ~0.3 ms per hull, a tenth of a hull's budget).
-    """
-    m = len(key)
-    order = np.lexsort(key.T[::-1])  # stable: equal rows keep their input order
-    ks = key[order]
-    new = np.ones(m, dtype=bool)
-    new[1:] = np.any(ks[1:] != ks[:-1], axis=1)
-    gid_sorted = np.cumsum(new) - 1  # group of each sorted row
-    first_of_group = order[new]  # first occurrence of each group (stable sort)
-    rank = np.argsort(np.argsort(first_of_group, kind="stable"), kind="stable")
-    group = np.zeros(m, dtype=np.int64)
-    group[order] = rank[gid_sorted]
-    return np.sort(first_of_group), group
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -135,29 +124,6 @@ def _facet_areas(ch: ConvexHull) -> np.ndarray:
     )
 
 
-def select_normals(normals: np.ndarray, weights: np.ndarray, k: int) -> np.ndarray:
-    """Pick `k` of (m, 3) unit normals spread over the sphere (farthest-point order).
-
-    Starts from the normal with the largest weight (facet area) and repeatedly adds the
-    normal farthest in angle from those already chosen, so flat sides with large area
-    keep their exact plane and curved regions get evenly spaced planes. Deterministic.
-    Returns indices (k,) int64.
-    """
-    m = len(normals)
-    if k >= m:
-        return np.arange(m, dtype=np.int64)
-    chosen = np.zeros(k, dtype=np.int64)
-    chosen[0] = int(np.argmax(weights))
-    best_cos = normals @ normals[chosen[0]]
-    tie = 1e-9 * weights / max(float(weights.max()), 1e-300)
-    for i in range(1, k):
-        # farthest in angle = smallest max-cosine; ties broken by larger weight
-        nxt = int(np.argmin(best_cos - tie))
-        chosen[i] = nxt
-        best_cos = np.maximum(best_cos, normals @ normals[nxt])
-    return chosen
-
-
 def polytope_from_planes(planes: np.ndarray, interior: np.ndarray) -> np.ndarray:
     """Vertices (k, 3) of the bounded polytope `planes @ [x, 1] <= 0` around `interior`.
 
@@ -190,11 +156,15 @@ def bounded_hull(
     """Convex polytope containing all (n, 3) `points` (metres), inflated by `margin_m`.
 
     With margin 0 and at most `max_vertices` hull vertices, this is the exact convex
-    hull. Otherwise the facet normals of the exact hull (at most
-    (max_vertices + 4) // 2 of them, chosen by `select_normals`) are kept and each plane
-    is moved to touch the points and then outward by `margin_m`; the result contains
-    every point with at least `margin_m` clearance in every kept normal direction and
-    has at most `max_vertices` vertices. `meta` gains "vertex_capped".
+    hull. With margin 0 and at most `max_vertices` corners (`hull_cap.hull_corners`:
+    the other vertices lie on edges and flat sides), it is the corners' hull scaled to
+    contain every point (`hull_cap.corner_hull`: 1e-8..1e-6 larger). Otherwise the facet
+    directions of the exact hull (grouped within `hull_cap.CAP_MERGE_RAD`; at most
+    (max_vertices + 4) // 2 of them, chosen by `hull_cap.select_normals`) are kept and
+    each plane is moved to touch the points and then outward by `margin_m`; the result
+    contains every point with at least `margin_m` clearance in every kept normal
+    direction and has at most `max_vertices` vertices. `meta` gains "vertex_capped"
+    (False: the exact hull or every facet direction kept).
     """
     pts = check_points(points, name=f"hull {hull_id} points")
     if max_vertices < 4:
@@ -208,38 +178,53 @@ def bounded_hull(
     if margin_m <= 0.0 and len(hv) <= max_vertices:
         meta["vertex_capped"] = False
         return hull_of_qhull(pts, ch, hull_id, object_index, npts, meta)
-    normals = ch.equations[:, :3]
-    areas = _facet_areas(ch)
-    # merge coplanar facets (triangles of one flat side) before choosing, summing area;
-    # distinct planes in order of first occurrence: deterministic
-    first, group = _unique_rows(np.round(ch.equations, 7))
-    uniq_normals = normals[first]
-    uniq_area = np.bincount(group, weights=areas, minlength=len(first))
+    # coplanar and nearly coplanar facets (the triangles of one flat side) are one
+    # direction, with their summed area
+    g_normals, g_area = merge_directions(ch.equations[:, :3], _facet_areas(ch))
     f_max = (max_vertices + 4) // 2
-    capped = len(uniq_normals) > f_max
-    sel = select_normals(uniq_normals, uniq_area, f_max)
-    n_sel = uniq_normals[sel]
-    n_sel = n_sel / np.linalg.norm(n_sel, axis=1, keepdims=True)
-    offsets = -(hv @ n_sel.T).max(axis=0) - margin_m
-    planes = np.column_stack([n_sel, offsets])
+    capped = len(g_normals) > f_max
+    out = None
+    if capped:
+        if margin_m <= 0.0:
+            # over the cap only by points on edges and flat sides (grown copies, points
+            # dropped to the support plane, which a jitter makes vertices): the hull of
+            # the corners, scaled to hold them
+            corners = hull_corners(ch)
+            if 4 <= len(corners) <= max_vertices:
+                out = corner_hull(pts[corners], hv, max_vertices)
+        big = g_area >= CAP_MIN_AREA_SHARE * float(g_area.sum())
+        g_normals, g_area = g_normals[big], g_area[big]
+    fallback = False
+    if out is None:
+        sel = select_normals(g_normals, g_area, f_max)
+        verts, fallback = _support_polytope(g_normals[sel], hv, margin_m, f_max)
+        out = verts, _qhull(verts, hull_id)
+    hull = hull_of_qhull(out[0], out[1], hull_id, object_index, npts, meta)
+    if len(hull.vertices) > max_vertices:  # degenerate vertices split by rounding
+        raise DataError(
+            f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(hull.vertices)})"
+        )
+    hull.meta["vertex_capped"] = bool(capped or fallback)
+    return hull
+
+
+def _support_polytope(
+    normals: np.ndarray, hv: np.ndarray, margin_m: float, f_max: int
+) -> tuple[np.ndarray, bool]:
+    """Vertices (k, 3) of the polytope of (q, 3) unit `normals`, each plane touching the
+    (p, 3) points `hv` and then moved out by `margin_m`, and whether the six axis
+    directions had to complete them (the first f_max - 6 normals kept) because they
+    did not bound a region."""
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    planes = np.column_stack([n, -(hv @ n.T).max(axis=0) - margin_m])
     interior = hv.mean(axis=0)
     try:
-        verts = polytope_from_planes(planes, interior)
+        return polytope_from_planes(planes, interior), False
     except DataError:
-        # too few spread normals to bound the region: add the six axis directions
         axes = np.vstack([np.eye(3), -np.eye(3)])
         extra = np.column_stack([axes, -(hv @ axes.T).max(axis=0) - margin_m])
-        keep = max(f_max - 6, 4)
-        planes = np.vstack([planes[:keep], extra])
-        verts = polytope_from_planes(planes, interior)
-        capped = True
-    out = hull_of_qhull(verts, _qhull(verts, hull_id), hull_id, object_index, npts, meta)
-    if len(out.vertices) > max_vertices:  # degenerate vertices split by rounding
-        raise DataError(
-            f"hull {hull_id}: vertex cap {max_vertices} exceeded ({len(out.vertices)})"
-        )
-    out.meta["vertex_capped"] = bool(capped)
-    return out
+        planes = np.vstack([planes[: max(f_max - 6, 4)], extra])
+        return polytope_from_planes(planes, interior), True
 
 
 def inflate_hull(hull: Hull, margin_m: float, max_vertices: int = 64) -> Hull:
