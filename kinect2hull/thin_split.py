@@ -70,25 +70,37 @@ class ThinSplitParams:
     min_free_volume_m3: float = 2e-4
     """...unless its seen-free volume is below this (0.2 l, a 6 cm cube: small clutter
     whose few seen-free cm^3 are mostly noise and silhouette rounding)."""
-    small_free_fraction: float = 1.0
-    """Off (1.0) by default. Below 1, a piece under `min_free_volume_m3` is still cut
-    when its hull is more than this share seen-free and its seen-free volume above
-    `small_free_volume_m3`, but only while its object's hulls together are more than
-    this share seen-free too, and only by hull cuts (`hull_cut`: its own two sides,
-    trimmed, no new completion: the cheap cut). Meant for small jugs, handles, cups
-    (PCL milk/bottles: 0.5-0.6 l hulls 15-28 % seen-free). At 0.08 (bench/real_frames
-    + dining seeds 14-20, A/B in one run): PCL 0.0668 -> 0.0514, TUM desk
-    0.0431 -> 0.0410, no frame higher, median CPU +2 % (TUM desk +23-29 %); random
-    tabletops 1-24 seen-free median 0.222 -> 0.219, coverage unchanged; but on
-    tabletops 301-340 two objects fall under 99 % coverage (311's cylinder
-    1.000 -> 0.972, 331's bottle 1.000 -> 0.974): the trims of the two sides cut
-    hidden surface (untrimmed sides lose none), and a higher trim cost for them
-    (5) keeps most of it (331: 0.994) but gives up the gain (PCL 0.054)."""
-    small_free_volume_m3: float = 2e-5
-    """...and above this seen-free volume (0.02 l, a 2.7 cm cube)."""
-    small_cut_cost: float = 2.0
-    """Trim cost (`thin_trim.TrimParams.cost`) of the sides of a small piece's hull
-    cut."""
+    small_free_fraction: float = 0.04
+    """A piece under `min_free_volume_m3` is still cut when its hull is more than this
+    share seen-free and its seen-free volume above `small_free_volume_m3`, but only
+    while its object's hulls together are more than this share seen-free too, and
+    only by hull cuts (`hull_cut`: its own two sides, trimmed, no new completion: the
+    cheap cut, which keeps the hidden volume the completion found). Meant for small
+    jugs, handles, cups (PCL milk/bottles: 0.5-0.6 l hulls 15-28 % seen-free) and
+    tabletop objects, whose seen-free volume is a few cm^3 to 0.2 l. 1.0 turns it off.
+    Measured (small rule off -> on with the defaults below; `bench/real_frames.py`,
+    `bench/layout_misses.py`): PCL 0.0625 -> 0.0492 (all 13 frames within 5 %), 13
+    frames' seen-free volume 0.161 -> 0.159 m^3, dining seeds 14-24 0.145 -> 0.143;
+    random tabletops 1-24 + 301-316 / 341-404 / 201-206 + 317-340 / 405-436 seen-free
+    median 0.219 / 0.216 / 0.192 / 0.221 -> 0.214 / 0.202 / 0.185 / 0.201, objects
+    under 99 % coverage 7 / 17 / 10 / 2 both ways; CPU +20-40 % on the TUM desk
+    frames (more pieces: 105 -> 149 hulls). History: at 0.08 with the plain trims
+    (cost 2, 1.25 px) two tabletop objects fell under 99 % (311's cylinder 0.972,
+    331's bottle 0.974), and at 0.04 357's bottle (0.987): the trims of the two sides
+    cut hidden surface, hence `small_cut_cost` and `small_cut_keep_px`."""
+    small_free_volume_m3: float = 5e-6
+    """...and above this seen-free volume (5 cm^3; at 2e-5 PCL 0.0497, tabletops
+    1-24 + 301-316 median 0.209 against 0.206, with the plain-cost trims)."""
+    small_cut_cost: float = 10.0
+    """Trim cost (`thin_trim.TrimParams.cost`, 2 for other trims) of the sides of a
+    small piece's hull cut: a hidden sample they trim away costs ten seen-free ones.
+    With 2: tabletops 1-24 + 301-316 two objects under 99 % more (7's bottle 0.986,
+    307's cylinder 0.985); with 10 none, seen-free median 0.185 -> 0.206 there..."""
+    small_cut_keep_px: float = 1.5
+    """...and how far (pixels) their trims keep the visible points inside
+    (`thin_trim.TrimParams.keep_px`, 1.25 for other trims): at 1.25, 357's bottle
+    (0.987) fell under 99 % at the silhouette; at 1.75 PCL was 0.0526. Both constants
+    were chosen on those two cases (diagnostic seeds and a real frame)."""
     small_cut_min_points: int = 30
     """Visible points each side of a small piece's hull cut keeps (not
     `hull_cut_min_points`): with 8, random tabletop 24's bottle lost hidden surface

@@ -82,6 +82,7 @@ def test_batch_robot_removes_the_arm_and_without_it_the_arm_is_an_obstacle(
     _write_t_csv(seq, dense, t)
     ref = _run(free, tmp_path / "ref")
     n_free = ref["frames"][0]["hulls"]
+    v_free = sum(h.volume_m3 for h in _hulls(tmp_path / "ref", "frame_000"))
     p = subprocess.run(
         [sys.executable, "-m", "kinect2hull", "--json", "batch", str(seq), "-o",
          str(tmp_path / "robot"), "--robot", "jaco"],
@@ -95,9 +96,12 @@ def test_batch_robot_removes_the_arm_and_without_it_the_arm_is_an_obstacle(
         fid = f"frame_{k:03d}"
         assert rf["status"] == rp["status"] == "ok"
         assert rf["robot_points_removed"] > 1000
-        # with --robot: the objects of the arm-free render, no hull on the arm
+        # with --robot: the objects of the arm-free render and their volume (the
+        # renders' noise differs, so a small piece may be cut in one and not the
+        # other: hull counts may differ by that), no hull on the arm
         hf = _hulls(tmp_path / "robot", fid)
-        assert rf["objects"] == n_objects and rf["hulls"] == n_free
+        assert rf["objects"] == n_objects and rf["hulls"] >= n_free
+        assert abs(sum(h.volume_m3 for h in hf) / v_free - 1.0) < 0.1
         assert arm_phantoms(hf, view, qs[k]) == 0
         # without: the arm becomes an obstacle
         hp = _hulls(tmp_path / "plain", fid)

@@ -267,7 +267,7 @@ def test_small_pieces_are_hull_cut_only_in_an_object_mostly_seen_free(comb):
     the main rule (min_free_volume_m3 set above its seen-free volume): the small-piece
     rule cuts it at the gap, by hull cuts only (its own sides, trimmed, no new
     completion); off, or in an object whose hulls are mostly hidden (a 0.1 m^3 hull
-    behind the panel), it stays whole."""
+    behind the panel), it stays whole. The defaults' trims (cost, kept pixels) apply."""
     pts, space = comb
     two = (pts[:, 2] > 0.03) & (pts[:, 2] < 0.36) & (pts[:, 1] < -0.05)
     sub = pts[two]
@@ -276,7 +276,7 @@ def test_small_pieces_are_hull_cut_only_in_an_object_mostly_seen_free(comb):
     one = build(labels == 0, 0)
     before = _frame_fraction([one], space)
     big_only = dict(min_free_volume_m3=1.0, small_free_volume_m3=0.0)
-    off = ThinSplitParams(**big_only)  # the default: off
+    off = ThinSplitParams(**big_only, small_free_fraction=1.0)  # the rule off
     _, hulls = split_thin_parts(labels, [one], sub, build, space, UP, 0, off)
     assert len(hulls) == 1 and hulls[0] is one
 
