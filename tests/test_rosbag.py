@@ -53,19 +53,40 @@ def seq(tmp_path_factory):
 
 
 def _assert_same_hulls(a_json: Path, b_json: Path, exact: bool) -> None:
-    """Same ids; exact: vertices within the file's 1e-9 m rounding; else the same
-    pieces within what a 1e-13 change of the camera pose can do to the pipeline
-    (measured: a vertex-cap near-tie moves one vertex by up to ~2 mm)."""
+    """exact: the same ids, vertices within the file's 1e-9 m rounding. Else the same
+    obstacles within what a 1e-13 change of the camera pose can do to the pipeline:
+    it can flip a discrete choice (a vertex-cap plane, a k-NN tie, a thin-split cut:
+    `bench/real_frames.py --perturb` changes 10 of 13 real frames' hull sets for a
+    1e-12 m shift), so the pieces may differ; per object, the hulls' total volume
+    stays within 6 % and their bounds within 5 mm (the sample sequence's bottle cut
+    in two by a small-piece hull cut in one and not the other: 2.7 %, 3.1 mm)."""
     a, _ = read_hulls(a_json)
     b, _ = read_hulls(b_json)
-    assert [h.id for h in a] == [h.id for h in b] and len(a) >= 2
-    for x, y in zip(a, b, strict=True):
-        if exact:
+    assert len(a) >= 2 and len(b) >= 2
+    if exact:
+        assert [h.id for h in a] == [h.id for h in b]
+        for x, y in zip(a, b, strict=True):
             assert x.vertices.shape == y.vertices.shape
             assert np.abs(x.vertices - y.vertices).max() <= 1e-9
-        else:
-            assert x.volume_m3 == pytest.approx(y.volume_m3, rel=0.02)
-            assert np.linalg.norm(x.centroid - y.centroid) < 2e-3
+        return
+
+    def by_object(hulls):
+        out = {}
+        for h in hulls:
+            out.setdefault(h.object, []).append(h)
+        return out
+
+    oa, ob = by_object(a), by_object(b)
+    assert sorted(oa) == sorted(ob)
+    for o in oa:
+        va = sum(h.volume_m3 for h in oa[o])
+        vb = sum(h.volume_m3 for h in ob[o])
+        assert va == pytest.approx(vb, rel=0.06)
+        lo_a = np.min([h.vertices.min(axis=0) for h in oa[o]], axis=0)
+        lo_b = np.min([h.vertices.min(axis=0) for h in ob[o]], axis=0)
+        hi_a = np.max([h.vertices.max(axis=0) for h in oa[o]], axis=0)
+        hi_b = np.max([h.vertices.max(axis=0) for h in ob[o]], axis=0)
+        assert np.abs(lo_a - lo_b).max() < 5e-3 and np.abs(hi_a - hi_b).max() < 5e-3
 
 
 def test_ros2_mcap_batch_gives_the_frame_folders_hulls(seq, tmp_path):
