@@ -78,29 +78,38 @@ class ThinSplitParams:
     cheap cut, which keeps the hidden volume the completion found). Meant for small
     jugs, handles, cups (PCL milk/bottles: 0.5-0.6 l hulls 15-28 % seen-free) and
     tabletop objects, whose seen-free volume is a few cm^3 to 0.2 l. 1.0 turns it off.
-    Measured (small rule off -> on with the defaults below; `bench/real_frames.py`,
-    `bench/layout_misses.py`): PCL 0.0625 -> 0.0492 (all 13 frames within 5 %), 13
-    frames' seen-free volume 0.161 -> 0.159 m^3, dining seeds 14-24 0.145 -> 0.143;
-    random tabletops 1-24 + 301-316 / 341-404 / 201-206 + 317-340 / 405-436 seen-free
-    median 0.219 / 0.216 / 0.192 / 0.221 -> 0.214 / 0.202 / 0.185 / 0.201, objects
-    under 99 % coverage 7 / 17 / 10 / 2 both ways; CPU +20-40 % on the TUM desk
-    frames (more pieces: 105 -> 149 hulls). History: at 0.08 with the plain trims
-    (cost 2, 1.25 px) two tabletop objects fell under 99 % (311's cylinder 0.972,
-    331's bottle 0.974), and at 0.04 357's bottle (0.987): the trims of the two sides
-    cut hidden surface, hence `small_cut_cost` and `small_cut_keep_px`."""
+    Measured (rule off -> on, with the defaults below; `bench/real_frames.py`,
+    `bench/layout_misses.py`): PCL 0.0625 -> 0.0503, the 13 frames' seen-free
+    volume 0.165 -> 0.162 m^3, dining seeds 14-24 0.136 -> 0.135; random tabletops
+    1-24 + 301-316 / 341-404 / 201-206 + 317-340 / 405-436 seen-free median
+    0.219 / 0.215 / 0.187 / 0.218 -> 0.217 / 0.200 / 0.182 / 0.202, the same objects
+    under 99 % coverage (8 / 16 / 10 / 2); median CPU per real frame +7 % (more
+    pieces: TUM desk 105 -> 140 hulls). The sampling alone (`sample_seed`) moves
+    PCL by about +-0.005. History: at 0.08 with the plain trims (cost 2, 1.25 px)
+    two tabletop objects fell under 99 % (311's cylinder 0.972, 331's bottle 0.974),
+    at 0.04 two more (7's bottle, 307's cylinder), and with back-facing trims 357's
+    and 378's bottles: the trims of the two sides cut hidden surface, hence
+    `small_cut_cost`, `small_cut_keep_px` and `small_cut_max_away`."""
     small_free_volume_m3: float = 5e-6
     """...and above this seen-free volume (5 cm^3; at 2e-5 PCL 0.0497, tabletops
     1-24 + 301-316 median 0.209 against 0.206, with the plain-cost trims)."""
     small_cut_cost: float = 10.0
     """Trim cost (`thin_trim.TrimParams.cost`, 2 for other trims) of the sides of a
-    small piece's hull cut: a hidden sample they trim away costs ten seen-free ones.
-    With 2: tabletops 1-24 + 301-316 two objects under 99 % more (7's bottle 0.986,
-    307's cylinder 0.985); with 10 none, seen-free median 0.185 -> 0.206 there..."""
+    small piece's hull cut: a hidden sample they trim away costs ten seen-free
+    ones..."""
     small_cut_keep_px: float = 1.5
-    """...and how far (pixels) their trims keep the visible points inside
-    (`thin_trim.TrimParams.keep_px`, 1.25 for other trims): at 1.25, 357's bottle
-    (0.987) fell under 99 % at the silhouette; at 1.75 PCL was 0.0526. Both constants
-    were chosen on those two cases (diagnostic seeds and a real frame)."""
+    """...how far (pixels) their trims keep the visible points inside
+    (`thin_trim.TrimParams.keep_px`, 1.25 for other trims)..."""
+    small_cut_max_away: float = 0.05
+    """...and no trim of theirs faces away from the camera (`TrimParams.max_away`):
+    none cuts into the piece's own shadow. With back-facing trims allowed, random
+    tabletops 341-404 lost two bottles' hidden backs (357's 0.987, 378's 0.988
+    covered: slivers too thin for a sample to be found hidden in, whatever the cost)
+    and PCL milk/bottles reached 0.049; without, no object is under 99 % that is
+    not so with the rule off, and PCL is 0.056. The cost (10, against 2: 7's bottle
+    0.986, 307's cylinder 0.985 on seeds 1-24 + 301-316) and the 1.5 px (against
+    1.25: 357's bottle at the silhouette) were chosen on those cases, before the
+    back-facing limit."""
     small_cut_min_points: int = 30
     """Visible points each side of a small piece's hull cut keeps (not
     `hull_cut_min_points`): with 8, random tabletop 24's bottle lost hidden surface
@@ -466,7 +475,15 @@ def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free, small=Fal
 
     bar = (1.0 - p.min_gain) * parent_free
     m = p.hull_cut_min_points
-    trim = TrimParams(cost=p.small_cut_cost) if small else TrimParams()
+    trim = (
+        TrimParams(
+            cost=p.small_cut_cost,
+            keep_px=p.small_cut_keep_px,
+            max_away=p.small_cut_max_away,
+        )
+        if small
+        else TrimParams()
+    )
     return hull_cut_children(
         sel, idx, h, x, f, pts, cut, space, rng, bar, m, p.n_samples, trim
     )

@@ -74,6 +74,14 @@ class TrimParams:
     keep_px: float = 1.25
     """Visible points are kept this many pixels (at the piece's depth) inside each
     cut, the silhouette a piece is widened by (`SegmentConfig.silhouette_px`)."""
+    max_away: float = 1.0
+    """Only cuts whose outward normal n has n . d <= max_away, d the unit direction
+    from the camera to the visible points' mean (1.0: any cut). Near 0, no cut faces
+    away from the camera: a plane through the camera along the silhouette (n . d =
+    0) or one facing it may cut, one behind the visible surface may not, so no trim
+    reaches into the piece's own shadow, where its hidden back is (a back-facing
+    trim removes a sliver of it too thin for any Monte-Carlo sample to be found
+    hidden in)."""
 
     def __post_init__(self) -> None:
         if not self.cost >= 1.0:
@@ -84,6 +92,8 @@ class TrimParams:
             raise ConfigError("trim max_planes: must be an integer >= 0")
         if not self.keep_px >= 0.0:
             raise ConfigError("trim keep_px: must be >= 0")
+        if not -1.0 <= self.max_away <= 1.0:
+            raise ConfigError("trim max_away: must be in [-1, 1]")
 
 
 def best_plane(
@@ -301,8 +311,16 @@ def trim_cuts(
         return cuts, x, f  # (no cut can remove min_free seen-free samples)
     keep_m = params.keep_px * pixel_m
     v = VisiblePoints(vis, eye if params.silhouette else None)
+    away = None
+    if params.max_away < 1.0 and eye is not None:
+        away = v.mean - np.asarray(eye, dtype=np.float64)
+        away = away / max(float(np.linalg.norm(away)), 1e-12)
     for _ in range(params.max_planes):
         cands = cut_normals(np.vstack([planes, cuts]), v, x, f, keep_m)
+        if away is not None:  # no cut behind the visible surface (`max_away`)
+            cands = cands[cands @ away <= params.max_away]
+            if len(cands) == 0:
+                break
         cut = best_plane(v.extreme, cands, x, f, keep_m, params.cost, min_free)
         if cut is None:
             break

@@ -283,7 +283,9 @@ def test_small_pieces_are_hull_cut_only_in_an_object_mostly_seen_free(comb):
     p = ThinSplitParams(**big_only, small_free_fraction=0.08)
     assert before > 2 * p.small_free_fraction
     lab, hulls = split_thin_parts(labels, [one], sub, build, space, UP, 0, p)
-    assert len(hulls) == 2 and all(h.meta.get("hull_cut") for h in hulls)
+    # (cut at the gap; its sides, trimmed only by planes not facing away from the
+    # camera, may be cut once more)
+    assert 2 <= len(hulls) <= 3 and all(h.meta.get("hull_cut") for h in hulls)
     assert _frame_fraction(hulls, space) < 0.4 * before
     assert min(np.bincount(lab)) >= p.small_cut_min_points
     _check_pieces(lab, hulls, sub)

@@ -85,9 +85,34 @@ def test_trim_hull_without_free_samples_is_the_identity():
     assert out is h
 
 
+def test_max_away_forbids_cuts_behind_the_visible_surface():
+    """The camera looks along +x at the visible slab x < 0.1; the back half of the
+    cube is seen free. Any cut may take it (a plane facing away from the camera);
+    with max_away = 0.05 no cut faces away, so the back stays (it is where a
+    piece's own hidden back would be), and cuts across the view still may."""
+    h, vis, x, _ = _setup()
+    eye = np.array([-2.0, 0.5, 0.5])
+    d = vis.mean(axis=0) - eye
+    d /= np.linalg.norm(d)
+    free = x[:, 0] > 0.5
+    out, _, _ = trim_hull(h, vis, x, free, 0.002, TrimParams(), eye=eye)
+    assert out.volume_m3 < 0.6  # the back half cut off by a back-facing plane
+    out, _, _ = trim_hull(h, vis, x, free, 0.002, TrimParams(max_away=0.05), eye=eye)
+    assert out is h
+    # visible points only at y < 0.6 and the space beside them (y > 0.7) seen free:
+    # a plane across the view (n . d = 0) still cuts it
+    vis = vis[vis[:, 1] < 0.6]
+    free = x[:, 1] > 0.7
+    out, _, _ = trim_hull(h, vis, x, free, 0.002, TrimParams(max_away=0.05), eye=eye)
+    assert out is not h and np.all(out.contains(vis)) and out.volume_m3 < 0.8
+    new = [p for p in out.planes if not np.any(np.all(np.isclose(h.planes, p), axis=1))]
+    assert new and all(float(p[:3] @ d) <= 0.05 for p in new)
+
+
 @pytest.mark.parametrize(
     "kw",
-    [{"cost": 0.5}, {"min_free_share": 0.0}, {"max_planes": -1}, {"keep_px": -1.0}],
+    [{"cost": 0.5}, {"min_free_share": 0.0}, {"max_planes": -1}, {"keep_px": -1.0},
+     {"max_away": 1.5}],
 )
 def test_trim_params_are_checked(kw):
     with pytest.raises(ConfigError):
