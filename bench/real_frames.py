@@ -41,7 +41,7 @@ seen-free shares (`dining_seeds_seen_free`: mean, max, frames above 0.05): the
 seen-free share of one rendering moves by +-0.01 with the noise alone, so a change
 judged on the three static frames alone can be luck. `--thin-split sample_seed=K`
 draws another realisation of the thin split's Monte-Carlo samples: the per-frame
-figures move with it too (PCL milk/bottles 0.041-0.053 over seeds 0-4).
+figures move with it too (PCL milk/bottles 0.043-0.055 over seeds 0-4).
 
 `--perturb` runs every frame a second time with its camera and points moved by
 `PERTURB_M` (1e-12 m) and reports per frame `perturbed` (hulls, volume_rel_change,
