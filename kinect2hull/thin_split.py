@@ -91,8 +91,9 @@ class ThinSplitParams:
     and 378's bottles: the trims of the two sides cut hidden surface, hence
     `small_cut_cost`, `small_cut_keep_px` and `small_cut_max_away`."""
     small_free_volume_m3: float = 5e-6
-    """...and above this seen-free volume (5 cm^3; at 2e-5 PCL 0.0497, tabletops
-    1-24 + 301-316 median 0.209 against 0.206, with the plain-cost trims)."""
+    """...and above this seen-free volume (5 cm^3; 2e-5 was measured once, at cost 10
+    and 1.25 px: PCL 0.0497 against 0.0493, tabletops 1-24 + 301-316 median 0.209
+    against 0.206)."""
     small_cut_cost: float = 10.0
     """Trim cost (`thin_trim.TrimParams.cost`, 2 for other trims) of the sides of a
     small piece's hull cut: a hidden sample they trim away costs ten seen-free
