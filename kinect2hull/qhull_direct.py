@@ -26,7 +26,12 @@ import threading
 from collections import OrderedDict
 
 import numpy as np
-from scipy.spatial._qhull import _Qhull
+
+try:  # private to scipy: a release without it (or with another interface) falls
+    # back to ConvexHull, which runs the same Qhull (`_probe` below)
+    from scipy.spatial._qhull import _Qhull
+except ImportError:  # pragma: no cover - depends on the scipy release
+    _Qhull = None
 
 _CACHE_SIZE = 32
 """Vertex answers kept (the sets repeat within one object's split, a few calls apart)."""
@@ -36,7 +41,36 @@ _cache: OrderedDict = OrderedDict()
 _cache_lock = threading.Lock()
 
 
-def _run(points: np.ndarray, options: bytes) -> _Qhull:
+def _convex_hull(points: np.ndarray, options: bytes):
+    """`ConvexHull` with the same options (the fallback without `_Qhull`)."""
+    from scipy.spatial import ConvexHull
+
+    return ConvexHull(points, qhull_options=options.decode() if options else None)
+
+
+def _probe() -> bool:
+    """Whether `_Qhull` runs as this module uses it and answers as ConvexHull does."""
+    if _Qhull is None:
+        return False
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.2, 0.2, 0.2]], float)
+    try:
+        q = _run(pts, b"")
+        try:
+            simplices = q.get_simplex_facet_array()[0]
+            eq = q.get_simplex_facet_array()[2]
+            q.volume_area()
+        finally:
+            q.close()
+    except Exception:  # pragma: no cover - depends on the scipy release
+        return False
+    ch = _convex_hull(pts, b"")
+    return bool(
+        np.array_equal(np.unique(simplices), np.unique(ch.simplices))
+        and np.array_equal(eq, ch.equations)
+    )
+
+
+def _run(points: np.ndarray, options: bytes):
     """Qhull of (n, d) points as `ConvexHull(points, qhull_options=...)` runs it,
     triangulated ("Qt"); raises `QhullError` as it does."""
     pts = np.ascontiguousarray(points, dtype=np.double)
@@ -70,6 +104,8 @@ def hull_vertex_index(points: np.ndarray, options: bytes = b"") -> np.ndarray:
 
 
 def _vertex_index(points: np.ndarray, options: bytes) -> np.ndarray:
+    if not _DIRECT:
+        return np.unique(_convex_hull(points, options).simplices)
     q = _run(points, options)
     try:
         simplices = q.get_simplex_facet_array()[0]
@@ -81,6 +117,8 @@ def _vertex_index(points: np.ndarray, options: bytes) -> np.ndarray:
 def hull_equations(points: np.ndarray, options: bytes = b"") -> np.ndarray:
     """(m, d + 1) outward facet planes [n, offset] (n . x + offset <= 0 inside) of the
     hull of (n, d) `points`: `ConvexHull(points).equations`. Raises `QhullError`."""
+    if not _DIRECT:
+        return _convex_hull(points, options).equations
     q = _run(points, options)
     try:
         return q.get_simplex_facet_array()[2]
@@ -93,6 +131,9 @@ def hull_equations_volume_area(
 ) -> tuple[np.ndarray, float, float]:
     """(equations, volume, area) of the hull of (n, d) `points`, as `ConvexHull`'s
     `equations`, `volume` and `area`. Raises `QhullError`."""
+    if not _DIRECT:
+        ch = _convex_hull(points, options)
+        return ch.equations, ch.volume, ch.area
     q = _run(points, options)
     try:
         eq = q.get_simplex_facet_array()[2]
@@ -100,3 +141,7 @@ def hull_equations_volume_area(
     finally:
         q.close()
     return eq, volume, area
+
+
+_DIRECT = _probe()
+"""`_Qhull` is used directly (else every answer comes from ConvexHull)."""

@@ -93,3 +93,25 @@ def test_repeated_sets_are_answered_by_value():
         hull_vertex_index(np.random.default_rng(seed).normal(size=(150, 3)))
     assert len(qd._cache) == qd._CACHE_SIZE
     np.testing.assert_array_equal(hull_vertex_index(pts), ConvexHull(pts).vertices)
+
+
+def test_without_the_private_class_convexhull_gives_the_same_answers(monkeypatch):
+    """A scipy release without `_Qhull` as used here (`_probe` fails) falls back to
+    ConvexHull: the same vertex indices, planes, volume and area (and `QhullError`)."""
+    import kinect2hull.qhull_direct as qd
+
+    sets = [p for p in _point_sets() if p.shape[1] == 3]
+    direct = [
+        (qd.hull_vertex_index(p, b"QJ"), *qd.hull_equations_volume_area(p)) for p in sets
+    ]
+    assert qd._DIRECT  # this scipy has it
+    monkeypatch.setattr(qd, "_DIRECT", False)
+    monkeypatch.setattr(qd, "_cache", type(qd._cache)())  # no cached answers
+    for p, (idx, eq, vol, area) in zip(sets, direct, strict=True):
+        np.testing.assert_array_equal(qd.hull_vertex_index(p, b"QJ"), idx)
+        eq2, vol2, area2 = qd.hull_equations_volume_area(p)
+        np.testing.assert_array_equal(eq2, eq)
+        assert (vol2, area2) == (vol, area)
+        np.testing.assert_array_equal(qd.hull_equations(p), eq)
+    with pytest.raises(QhullError):
+        qd.hull_equations(np.c_[np.random.default_rng(0).random((20, 2)), np.zeros(20)])
