@@ -25,8 +25,8 @@ points are split in two by a plane:
   `min_points`, or at `max_pieces` per part;
 - when that fails (or no cut is predicted to gain), the children are instead the
   parent hull's own two sides, each trimmed back from seen-free space
-  (`thin_trim.hull_kids`), for that cut or for the plane separating the hull's
-  seen-free samples from its hidden ones (`thin_trim.lda_cut`): a completion that
+  (`hull_cuts.hull_kids`), for that cut or for the plane separating the hull's
+  seen-free samples from its hidden ones (`hull_cuts.lda_cut`): a completion that
   bridges seen-free space between its hidden lobes (a chair back completed under a
   table) is regrown by every re-completion, but its own sides can be trimmed.
 
@@ -147,7 +147,7 @@ class ThinSplitParams:
     """Grow each hull over its own raw points outside it (`cover_points`)."""
     hull_cut: bool = True
     """A plane cut first tries the parent hull's own two sides, each trimmed
-    (`thin_trim.cut_hull`: no new completion, so hidden volume is neither regrown nor
+    (`hull_cuts.cut_hull`: no new completion, so hidden volume is neither regrown nor
     lost); only when they gain too little are the two sides completed again."""
     trim: bool = True
     """Cut each final piece's hull back from seen-free space by planes that keep its
@@ -469,10 +469,11 @@ def _free_volume(kids) -> float:
 
 
 def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free, small=False):
-    """`thin_trim.hull_cut_children` when `hull_cut` is on, else None."""
+    """`hull_cuts.hull_cut_children` when `hull_cut` is on, else None."""
     if not p.hull_cut:
         return None
-    from .thin_trim import TrimParams, hull_cut_children
+    from .hull_cuts import hull_cut_children
+    from .thin_trim import TrimParams
 
     bar = (1.0 - p.min_gain) * parent_free
     m = p.hull_cut_min_points

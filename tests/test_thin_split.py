@@ -240,7 +240,7 @@ def test_sample_hull_draws_what_choice_draws():
 
 
 def test_hull_cut_sides_need_fewer_points_than_a_completion():
-    from kinect2hull.thin_trim import lda_cut
+    from kinect2hull.hull_cuts import lda_cut
 
     p = ThinSplitParams()
     assert p.hull_cut_min_points < p.min_points

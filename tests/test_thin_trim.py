@@ -8,15 +8,10 @@ import numpy as np
 import pytest
 
 from kinect2hull.errors import ConfigError
+from kinect2hull.hull_cuts import cut_hull, lda_cut
 from kinect2hull.hull_samples import sample_hull
 from kinect2hull.hullops import bounded_hull
-from kinect2hull.thin_trim import (
-    TrimParams,
-    best_plane,
-    cut_hull,
-    lda_cut,
-    trim_hull,
-)
+from kinect2hull.thin_trim import TrimParams, best_plane, trim_hull
 
 BOX = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
 
