@@ -318,6 +318,7 @@ def _set_thin_split(spec: str) -> None:
     import dataclasses
 
     from kinect2hull import thin_split
+    from kinect2hull.errors import ConfigError
 
     fields = {f.name: f for f in dataclasses.fields(thin_split.ThinSplitParams)}
     kw: dict = {}
@@ -326,9 +327,18 @@ def _set_thin_split(spec: str) -> None:
         if key not in fields:
             raise SystemExit(f"--thin-split: unknown field {key!r}")
         cur = getattr(thin_split.ThinSplitParams(), key)
-        kw[key] = val == "True" if isinstance(cur, bool) else type(cur)(val)
+        try:
+            kw[key] = val == "True" if isinstance(cur, bool) else type(cur)(val)
+        except ValueError:
+            raise SystemExit(
+                f"--thin-split: {key}: expected {type(cur).__name__}, got {val!r}"
+            ) from None
+    try:
+        params = thin_split.ThinSplitParams(**kw)
+    except ConfigError as exc:
+        raise SystemExit(f"--thin-split: {exc}") from None
     d = list(thin_split.split_object.__defaults__)
-    d[0] = thin_split.ThinSplitParams(**kw)
+    d[0] = params
     thin_split.split_object.__defaults__ = tuple(d)
 
 

@@ -56,8 +56,7 @@ def _probe() -> bool:
     try:
         q = _run(pts, b"")
         try:
-            simplices = q.get_simplex_facet_array()[0]
-            eq = q.get_simplex_facet_array()[2]
+            simplices, _, eq, *_ = q.get_simplex_facet_array()
             q.volume_area()
         finally:
             q.close()

@@ -185,6 +185,21 @@ class ThinSplitParams:
             raise ConfigError(
                 f"thin split sample_seed: must be an integer >= 0, got {s!r}"
             )
+        try:
+            self.small_trim  # noqa: B018 (checks the small_cut_* trim fields)
+        except ConfigError as exc:
+            raise ConfigError(f"thin split small_cut_*: {exc}") from None
+
+    @property
+    def small_trim(self):
+        """The `thin_trim.TrimParams` of a small piece's hull-cut sides."""
+        from .thin_trim import TrimParams
+
+        return TrimParams(
+            cost=self.small_cut_cost,
+            keep_px=self.small_cut_keep_px,
+            max_away=self.small_cut_max_away,
+        )
 
 
 Build = Callable[[np.ndarray, int], Hull]
@@ -472,20 +487,11 @@ def _hull_cut(sel, idx, h, x, f, pts, cut, space, rng, p, parent_free, small=Fal
     """`hull_cuts.hull_cut_children` when `hull_cut` is on, else None."""
     if not p.hull_cut:
         return None
-    from .hull_cuts import hull_cut_children
-    from .thin_trim import TrimParams
+    from .hull_cuts import DEFAULT_TRIM, hull_cut_children
 
     bar = (1.0 - p.min_gain) * parent_free
     m = p.hull_cut_min_points
-    trim = (
-        TrimParams(
-            cost=p.small_cut_cost,
-            keep_px=p.small_cut_keep_px,
-            max_away=p.small_cut_max_away,
-        )
-        if small
-        else TrimParams()
-    )
+    trim = p.small_trim if small else DEFAULT_TRIM
     return hull_cut_children(
         sel, idx, h, x, f, pts, cut, space, rng, bar, m, p.n_samples, trim
     )

@@ -70,6 +70,11 @@ def test_thin_split_override_sets_the_segment_stage_defaults(rf):
         assert (p.hull_cut, p.trim, p.max_pieces) == (False, False, 4)
         with pytest.raises(SystemExit):
             rf._set_thin_split("no_such_field=1")
+        for bad, why in (("sample_seed=x", "expected int"),
+                         ("sample_seed=-1", "sample_seed"),
+                         ("small_cut_max_away=3", "max_away")):  # fmt: skip
+            with pytest.raises(SystemExit, match=why):
+                rf._set_thin_split(bad)
     finally:
         thin_split.split_object.__defaults__ = saved
 

@@ -309,6 +309,12 @@ def test_small_rule_params_are_checked():
         ThinSplitParams(small_free_volume_m3=-1.0)
     with pytest.raises(ConfigError, match="small_cut_min_points"):
         ThinSplitParams(small_cut_min_points=0)
+    for bad in ({"small_cut_max_away": 3.0}, {"small_cut_cost": 0.5},
+                {"small_cut_keep_px": -1.0}):  # fmt: skip
+        with pytest.raises(ConfigError, match="small_cut"):
+            ThinSplitParams(**bad)
+    t = ThinSplitParams(small_cut_cost=7.0, small_cut_keep_px=2.0).small_trim
+    assert (t.cost, t.keep_px, t.max_away) == (7.0, 2.0, 0.05)
 
 
 def test_joggled_side_hulls_hold_the_samples_the_exact_hull_holds():
